@@ -1,0 +1,5 @@
+import sys
+
+from vias.cli import main
+
+sys.exit(main())
