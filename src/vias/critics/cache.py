@@ -1,0 +1,482 @@
+"""Persistent answer cache shared by all processes of a sweep.
+
+One SQLite database (WAL mode) with one table, ``answers``, keyed by the
+sha256 of the canonical JSON of (critic name, model, prompt version and any
+other answer-determining option, the kind of question, the query's goal,
+observation and admissible actions; for ratings also the executed action).
+The query's ``context`` takes no part in the key. Each row stores the answer
+(JSON: a list of values with ``null`` for NaN, or a rating) and the latency of
+the critic call that produced it.
+
+Concurrency: every process (and every thread) uses its own connection, with a
+busy timeout, short transactions (one ``INSERT OR IGNORE`` batch each) and a
+retry with backoff on ``database is locked``. Rows are immutable once
+written, so readers never see a half-written answer.
+
+:class:`CachedCritic` wraps any critic: hits are answered from the database
+without calling the critic; misses are sent to the critic in one batch and
+stored, except failed answers (NaN because of an error), so that a later run
+can fill them. With ``offline=True`` only the cache answers and a miss raises
+:class:`~vias.critics.base.CacheMiss`.
+
+Default location: ``$VIAS_CACHE_DIR/critic-cache.sqlite``, else
+``~/.cache/vias/critic-cache.sqlite``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import random
+import sqlite3
+import threading
+import time
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vias.critics.base import (
+    Answer,
+    CacheMiss,
+    Critic,
+    CriticError,
+    CriticQuery,
+    CriticStats,
+    rating_from_values,
+)
+
+__all__ = ["CachedCritic", "CriticCache", "cache_key", "default_cache_path"]
+
+SCHEMA_VERSION = 1
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS answers (
+    key TEXT PRIMARY KEY,
+    critic TEXT NOT NULL,
+    model TEXT NOT NULL,
+    prompt_version TEXT NOT NULL,
+    kind TEXT NOT NULL,
+    answer TEXT NOT NULL,
+    latency REAL NOT NULL,
+    created REAL NOT NULL
+);
+CREATE INDEX IF NOT EXISTS answers_critic ON answers (critic);
+CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT NOT NULL);
+"""
+_CHUNK = 500  # keys per SELECT (SQLite's variable limit is >= 999)
+
+
+def default_cache_path() -> Path:
+    """``$VIAS_CACHE_DIR/critic-cache.sqlite`` or ``~/.cache/vias/critic-cache.sqlite``."""
+    root = os.environ.get("VIAS_CACHE_DIR")
+    base = Path(root).expanduser() if root else Path.home() / ".cache" / "vias"
+    return base / "critic-cache.sqlite"
+
+
+def cache_key(identity: dict[str, Any], kind: str, query: CriticQuery, extra: Any = None) -> str:
+    """sha256 of the canonical JSON of what determines an answer."""
+    payload = {
+        "identity": identity,
+        "kind": kind,
+        "goal": query.goal,
+        "observation": query.observation,
+        "actions": list(query.actions),
+    }
+    if extra is not None:
+        payload["extra"] = extra
+    text = json.dumps(payload, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _encode_values(values: np.ndarray) -> str:
+    return json.dumps([None if math.isnan(v) else float(v) for v in values.tolist()])
+
+
+def _decode_values(text: str) -> np.ndarray:
+    return np.array([np.nan if v is None else v for v in json.loads(text)], dtype=np.float64)
+
+
+class CriticCache:
+    """The SQLite answer store. Safe to share between threads and processes.
+
+    ``path`` may be ``":memory:"`` for a private in-memory cache (one connection,
+    not shared between processes).
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str] | None = None,
+        *,
+        busy_timeout_s: float = 30.0,
+        lock_retries: int = 8,
+    ) -> None:
+        self.memory = str(path) == ":memory:"
+        self.path = Path(":memory:") if self.memory else Path(path or default_cache_path())
+        self.busy_timeout_s = busy_timeout_s
+        self.lock_retries = lock_retries
+        self._local = threading.local()
+        self._memory_conn: sqlite3.Connection | None = None
+        self._memory_lock = threading.Lock()
+        self._all_conns: list[sqlite3.Connection] = []
+        self._conns_lock = threading.Lock()
+        if not self.memory:
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as error:
+                raise CriticError(f"cannot create cache folder {self.path.parent}: {error}") from None
+        self._retry(self._init_schema)
+
+    # -- connections --------------------------------------------------------------------
+
+    def _connect(self) -> sqlite3.Connection:
+        if self.memory:
+            if self._memory_conn is None:
+                self._memory_conn = sqlite3.connect(
+                    ":memory:", check_same_thread=False, isolation_level=None
+                )
+            return self._memory_conn
+        conn = getattr(self._local, "conn", None)
+        pid = getattr(self._local, "pid", None)
+        if conn is None or pid != os.getpid():
+            try:
+                conn = sqlite3.connect(
+                    str(self.path), timeout=self.busy_timeout_s, isolation_level=None
+                )
+            except sqlite3.Error as error:
+                raise CriticError(f"cannot open critic cache {self.path}: {error}") from None
+            conn.execute(f"PRAGMA busy_timeout = {int(self.busy_timeout_s * 1000)}")
+            conn.execute("PRAGMA journal_mode = WAL")
+            conn.execute("PRAGMA synchronous = NORMAL")
+            self._local.conn = conn
+            self._local.pid = os.getpid()
+            with self._conns_lock:
+                self._all_conns.append(conn)
+        return conn
+
+    def _retry(self, fn, *args):
+        delay = 0.01
+        for attempt in range(self.lock_retries + 1):
+            try:
+                if self.memory:
+                    with self._memory_lock:
+                        return fn(self._connect(), *args)
+                return fn(self._connect(), *args)
+            except sqlite3.OperationalError as error:
+                message = str(error).lower()
+                if ("locked" not in message and "busy" not in message) or (
+                    attempt == self.lock_retries
+                ):
+                    raise CriticError(f"critic cache {self.path}: {error}") from None
+                time.sleep(delay * (1.0 + random.random()))
+                delay = min(delay * 2, 1.0)
+        raise AssertionError("unreachable")
+
+    @staticmethod
+    def _init_schema(conn: sqlite3.Connection) -> None:
+        conn.executescript(_SCHEMA)
+        conn.execute(
+            "INSERT OR IGNORE INTO meta (name, value) VALUES ('schema_version', ?)",
+            (str(SCHEMA_VERSION),),
+        )
+
+    def close(self) -> None:
+        with self._conns_lock:
+            conns, self._all_conns = self._all_conns, []
+        for conn in conns:
+            try:
+                conn.close()
+            except sqlite3.Error:
+                pass
+        if self._memory_conn is not None:
+            self._memory_conn.close()
+            self._memory_conn = None
+        self._local = threading.local()
+
+    # -- reads and writes ---------------------------------------------------------------
+
+    def get_many(self, keys: Sequence[str]) -> dict[str, tuple[str, float]]:
+        """``{key: (answer JSON, latency)}`` for the keys present."""
+        unique = list(dict.fromkeys(keys))
+        found: dict[str, tuple[str, float]] = {}
+
+        def read(conn: sqlite3.Connection, chunk: list[str]) -> list[tuple[str, str, float]]:
+            marks = ",".join("?" * len(chunk))
+            sql = f"SELECT key, answer, latency FROM answers WHERE key IN ({marks})"
+            return conn.execute(sql, chunk).fetchall()
+
+        for start in range(0, len(unique), _CHUNK):
+            for key, answer, latency in self._retry(read, unique[start : start + _CHUNK]):
+                found[key] = (answer, latency)
+        return found
+
+    def put_many(self, rows: Iterable[tuple[str, dict[str, Any], str, str, float]]) -> None:
+        """Store ``(key, identity, kind, answer JSON, latency)`` rows in one short transaction."""
+        now = time.time()
+        params = [
+            (
+                key,
+                str(identity.get("critic", "")),
+                str(identity.get("model", "")),
+                str(identity.get("prompt_version", "")),
+                kind,
+                answer,
+                float(latency),
+                now,
+            )
+            for key, identity, kind, answer, latency in rows
+        ]
+        if not params:
+            return
+
+        def write(conn: sqlite3.Connection) -> None:
+            conn.execute("BEGIN IMMEDIATE")
+            try:
+                conn.executemany(
+                    "INSERT OR IGNORE INTO answers (key, critic, model, prompt_version, kind,"
+                    " answer, latency, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                    params,
+                )
+            except BaseException:
+                conn.execute("ROLLBACK")
+                raise
+            conn.execute("COMMIT")
+
+        self._retry(write)
+
+    # -- maintenance (``vias cache``) ---------------------------------------------------
+
+    def summary(self) -> dict[str, Any]:
+        """Counts and latency per (critic, model, prompt version, kind)."""
+
+        def read(conn: sqlite3.Connection) -> list[tuple]:
+            return conn.execute(
+                "SELECT critic, model, prompt_version, kind, COUNT(*), AVG(latency),"
+                " MIN(created), MAX(created) FROM answers"
+                " GROUP BY critic, model, prompt_version, kind ORDER BY critic, model, kind"
+            ).fetchall()
+
+        groups = [
+            {
+                "critic": critic,
+                "model": model,
+                "prompt_version": version,
+                "kind": kind,
+                "entries": count,
+                "mean_latency_ms": None if latency is None else 1000.0 * latency,
+                "first": first,
+                "last": last,
+            }
+            for critic, model, version, kind, count, latency, first, last in self._retry(read)
+        ]
+        size = 0
+        if not self.memory:
+            for suffix in ("", "-wal", "-shm"):
+                p = Path(str(self.path) + suffix)
+                if p.exists():
+                    size += p.stat().st_size
+        return {
+            "path": str(self.path),
+            "entries": sum(g["entries"] for g in groups),
+            "bytes": size,
+            "groups": groups,
+        }
+
+    def clear(self, critic: str | None = None) -> int:
+        """Delete all rows (or those of one critic name); returns the number deleted."""
+
+        def delete(conn: sqlite3.Connection) -> int:
+            if critic is None:
+                cur = conn.execute("DELETE FROM answers")
+            else:
+                cur = conn.execute("DELETE FROM answers WHERE critic = ?", (critic,))
+            return cur.rowcount
+
+        deleted = self._retry(delete)
+        if deleted and not self.memory:
+            self._retry(lambda conn: conn.execute("PRAGMA wal_checkpoint(TRUNCATE)"))
+        return deleted
+
+    def __len__(self) -> int:
+        return int(self._retry(lambda c: c.execute("SELECT COUNT(*) FROM answers").fetchone()[0]))
+
+    def __repr__(self) -> str:
+        return f"CriticCache({str(self.path)!r})"
+
+
+class CachedCritic(Critic):
+    """Any critic behind a :class:`CriticCache`.
+
+    ``stats`` combines the cache's counters (queries, hits, misses, seconds,
+    saved_seconds = stored latency of the hits) with the inner critic's
+    (failures, requests, tokens, cost, critic_seconds).
+    """
+
+    def __init__(self, inner: Critic, cache: CriticCache, *, offline: bool = False) -> None:
+        super().__init__()
+        self.inner = inner
+        self.cache = cache
+        self.offline = offline
+        self._own = CriticStats()
+        self._identity = inner.cache_identity()
+
+    # identity is the inner critic's
+    @property
+    def name(self) -> str:  # type: ignore[override]
+        return self.inner.name
+
+    @property
+    def model(self) -> str:  # type: ignore[override]
+        return self.inner.model
+
+    @property
+    def is_language_model(self) -> bool:  # type: ignore[override]
+        return self.inner.is_language_model
+
+    @property
+    def prompt_version(self) -> str:  # type: ignore[override]
+        return self.inner.prompt_version
+
+    @property
+    def rates_by_scores(self) -> bool:  # type: ignore[override]
+        return self.inner.rates_by_scores
+
+    @property
+    def cacheable(self) -> bool:  # type: ignore[override]
+        return self.inner.cacheable
+
+    @property
+    def stats(self) -> CriticStats:  # type: ignore[override]
+        inner = getattr(self.inner, "stats", None) or CriticStats()
+        out = CriticStats(
+            queries=self._own.queries,
+            hits=self._own.hits,
+            misses=self._own.misses,
+            failures=inner.failures,
+            requests=inner.requests,
+            retries=inner.retries,
+            repairs=inner.repairs,
+            ratings=self._own.ratings,
+            prompt_tokens=inner.prompt_tokens,
+            completion_tokens=inner.completion_tokens,
+            cost_usd=inner.cost_usd,
+            seconds=self._own.seconds,
+            critic_seconds=inner.seconds,
+            saved_seconds=self._own.saved_seconds,
+        )
+        return out
+
+    @stats.setter
+    def stats(self, value: CriticStats) -> None:  # base __init__ assigns it
+        pass
+
+    def cache_identity(self) -> dict[str, Any]:
+        return self._identity
+
+    def config(self) -> dict[str, Any]:
+        out = dict(self.inner.config())
+        out["cache"] = str(self.cache.path)
+        out["offline"] = self.offline
+        return out
+
+    def check(self) -> None:
+        if not self.offline:
+            self.inner.check()
+
+    def close(self) -> None:
+        self.inner.close()
+        self.cache.close()
+
+    def __repr__(self) -> str:
+        return f"CachedCritic({self.inner!r}, cache={str(self.cache.path)!r}, offline={self.offline})"
+
+    # -- scoring ------------------------------------------------------------------------
+
+    def _miss_error(self, missing: int, total: int, kind: str) -> CacheMiss:
+        return CacheMiss(
+            f"offline critic {self.name!r} (model {self.model!r}, prompt {self.prompt_version!r}):"
+            f" {missing} of {total} {kind} queries are not in the cache {self.cache.path};"
+            " run once without offline mode to ask the critic"
+        )
+
+    def score(self, queries: Sequence[CriticQuery]) -> list[np.ndarray]:
+        return [a.values for a in self.score_answers(queries)]
+
+    def score_answers(self, queries: Sequence[CriticQuery]) -> list[Answer]:
+        start = time.perf_counter()
+        queries = list(queries)
+        if not self.cacheable:
+            if self.offline:
+                raise CacheMiss(f"critic {self.name!r} is not cacheable and cannot run offline")
+            answers = self.inner.score_answers(queries)
+            self._own.queries += len(queries)
+            self._own.misses += len(queries)
+            self._own.seconds += time.perf_counter() - start
+            return answers
+        keys = [cache_key(self._identity, "score", q) for q in queries]
+        found = self.cache.get_many(keys)
+        out: list[Answer | None] = [None] * len(queries)
+        todo: list[int] = []
+        for i, key in enumerate(keys):
+            row = found.get(key)
+            if row is None:
+                todo.append(i)
+                continue
+            values = _decode_values(row[0])
+            if len(values) != len(queries[i].actions):  # corrupted row: treat as a miss
+                todo.append(i)
+                continue
+            out[i] = Answer(values)
+            self._own.hits += 1
+            self._own.saved_seconds += row[1]
+        if todo and self.offline:
+            raise self._miss_error(len(todo), len(queries), "score")
+        if todo:
+            # repeated queries within a batch are asked once
+            first: dict[str, int] = {}
+            unique = [i for i in todo if first.setdefault(keys[i], i) == i]
+            t0 = time.perf_counter()
+            answers = self.inner.score_answers([queries[i] for i in unique])
+            latency = (time.perf_counter() - t0) / max(1, len(unique))
+            by_key = {keys[i]: a for i, a in zip(unique, answers, strict=True)}
+            rows = [
+                (keys[i], self._identity, "score", _encode_values(a.values), latency)
+                for i, a in zip(unique, answers, strict=True)
+                if not a.failed
+            ]
+            self.cache.put_many(rows)
+            for i in todo:
+                out[i] = by_key[keys[i]]
+            self._own.misses += len(todo)
+        self._own.queries += len(queries)
+        self._own.seconds += time.perf_counter() - start
+        return [a for a in out if a is not None]
+
+    def rate(self, query: CriticQuery, executed_action: str) -> int | None:
+        index = query.index(executed_action)
+        self._own.ratings += 1
+        if self.inner.rates_by_scores:
+            return rating_from_values(self.score([query])[0], index)
+        start = time.perf_counter()
+        key = cache_key(self._identity, "rate", query, extra=executed_action)
+        if self.cacheable:
+            row = self.cache.get_many([key]).get(key)
+            if row is not None:
+                self._own.queries += 1
+                self._own.hits += 1
+                self._own.saved_seconds += row[1]
+                self._own.seconds += time.perf_counter() - start
+                return json.loads(row[0])
+        if self.offline:
+            raise self._miss_error(1, 1, "rating")
+        t0 = time.perf_counter()
+        rating = self.inner.rate(query, executed_action)
+        latency = time.perf_counter() - t0
+        if rating is not None and self.cacheable:
+            self.cache.put_many([(key, self._identity, "rate", json.dumps(rating), latency)])
+        self._own.queries += 1
+        self._own.misses += 1
+        self._own.seconds += time.perf_counter() - start
+        return rating

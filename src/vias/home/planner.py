@@ -1,0 +1,126 @@
+"""Optimal plans by breadth-first search over the task-relevant part of the state.
+
+The search expands only actions on the instance's relevant objects (goal objects, their
+holders, goal targets, remote controls, rooms): an action on anything else never shortens
+a plan, so the search stays exact while its branching stays small. Tests check this
+against a search over every admissible action.
+"""
+
+from __future__ import annotations
+
+from heapq import heappop, heappush
+from itertools import count
+
+from vias.home.actions import NO_OBJECT, Action
+from vias.home.tasks import TaskInstance
+from vias.home.world import State
+
+MAX_EXPANSIONS = 200_000
+
+
+def relevant_actions(instance: TaskInstance, state: State) -> list[Action]:
+    relevant = instance.relevant
+    return [
+        action
+        for action in instance.world.admissible(state)
+        if (action.arg0 == NO_OBJECT or action.arg0 in relevant)
+        and (action.arg1 == NO_OBJECT or action.arg1 in relevant)
+    ]
+
+
+def plan(instance: TaskInstance, state: State | None = None, *, prune: bool = True):
+    """A shortest action list from ``state`` to the goal, or None when none exists.
+
+    A* with an admissible heuristic (``lower_bound``); with ``prune=False`` it is a plain
+    breadth-first search over every admissible action, the reference the tests use.
+    """
+    world = instance.world
+    start = instance.initial if state is None else state
+    if instance.satisfied(start):
+        return []
+    cache = _cache(instance)
+    if prune and start in cache:
+        return cache[start]
+    successors = relevant_actions if prune else (lambda inst, s: inst.world.admissible(s))
+    heuristic = lower_bound if prune else (lambda inst, s: 0)
+    parents: dict[State, tuple[State, Action] | None] = {start: None}
+    cost = {start: 0}
+    tie = count()
+    frontier = [(heuristic(instance, start), next(tie), start)]
+    expansions = 0
+    found = None
+    while frontier:
+        _, _, current = heappop(frontier)
+        if instance.satisfied(current):
+            found = current
+            break
+        expansions += 1
+        if expansions > MAX_EXPANSIONS:
+            break
+        step_cost = cost[current] + 1
+        for action in successors(instance, current):
+            following = world.apply(current, action)
+            if cost.get(following, step_cost + 1) <= step_cost:
+                continue
+            cost[following] = step_cost
+            parents[following] = (current, action)
+            heappush(frontier, (step_cost + heuristic(instance, following), next(tie), following))
+    result = None
+    if found is not None:
+        result = []
+        node = found
+        while parents[node] is not None:
+            node, action = parents[node]
+            result.append(action)
+        result.reverse()
+    if prune:
+        cache[start] = result
+    return result
+
+
+def lower_bound(instance: TaskInstance, state: State) -> int:
+    """Actions still needed, counted so as never to overestimate (A* stays optimal).
+
+    Each unmet ON/INSIDE goal needs a put, and a grab first unless the object is held;
+    each unmet switch, sit or hold goal needs one action of its own.
+    """
+    needed = 0
+    world = instance.world
+    for predicate in instance.goal:
+        if predicate.holds(world, state):
+            continue
+        if predicate.kind in ("ON", "INSIDE"):
+            needed += 1 if predicate.obj in state.held else 2
+        elif predicate.kind == "HOLDS":
+            needed += 1
+        elif predicate.kind == "SITTING":
+            needed += 1 if state.anchor == predicate.obj else 2
+        else:
+            needed += 1
+    return needed
+
+
+def plan_length(instance: TaskInstance, state: State | None = None) -> int | None:
+    steps = plan(instance, state)
+    return None if steps is None else len(steps)
+
+
+def q_star(instance: TaskInstance, state: State, actions: list[Action], gamma: float):
+    """Exact optimal action values: gamma ** (optimal steps left after the action).
+
+    An action that reaches the goal is worth 1 (the reward); one after which the goal
+    cannot be reached is worth 0. The step limit is ignored.
+    """
+    values = []
+    for action in actions:
+        following = instance.world.apply(state, action)
+        remaining = plan_length(instance, following)
+        values.append(0.0 if remaining is None else gamma**remaining)
+    return values
+
+
+def _cache(instance: TaskInstance) -> dict:
+    cache = instance.__dict__.get("_planner_cache")
+    if cache is None or len(cache) > 50_000:
+        cache = instance.__dict__["_planner_cache"] = {}
+    return cache
