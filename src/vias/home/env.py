@@ -20,7 +20,7 @@ from vias.home.actions import NO_OBJECT, TEMPLATE_ARITY, TEMPLATES, Action, Obje
 from vias.home.graph import SceneGraph
 from vias.home.knowledge import CLASSES, ROOMS
 from vias.home.tasks import TaskInstance, get_task
-from vias.home.text import describe, observation_text
+from vias.home.text import TEXT_WORDS, describe, observation_text
 from vias.home.world import State
 
 CHARSET = string.ascii_letters + string.digits + " .,:;()'-_"
@@ -76,6 +76,15 @@ class HouseholdEnv(gym.Env):
         self.instance: TaskInstance | None = None
         self.state: State | None = None
 
+    def vocabulary_words(self) -> list[str]:
+        """Every word an observation or action text of this environment can contain."""
+        words = set(TEXT_WORDS)
+        for name in self.object_vocabulary.names:
+            words.update(name.split())
+        for template in self.templates:
+            words.update(w for w in template.lower().split() if w != "obj")
+        return sorted(words)
+
     # -- episode ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -122,6 +131,29 @@ class HouseholdEnv(gym.Env):
         if self.render_mode == "human":
             print(self.render())
         return self.observation, float(success), success, truncated, info
+
+    # -- checkpoints -----------------------------------------------------------------------
+    def snapshot(self) -> dict[str, Any]:
+        """Plain data from which ``restore`` rebuilds this exact moment of the episode."""
+        if self.instance is None:
+            raise RuntimeError("call reset() before snapshot()")
+        return {
+            "instance_seed": self.instance.seed,
+            "state": self.state,
+            "steps": self.steps,
+            "previous_action": self.previous_action,
+            "np_random": self.np_random.bit_generator.state,
+        }
+
+    def restore(self, snapshot: dict[str, Any]):
+        """Continue from a ``snapshot``; returns the observation and info of that moment."""
+        self.reset(options={"instance_seed": snapshot["instance_seed"]})
+        self.np_random.bit_generator.state = snapshot["np_random"]
+        self.state = snapshot["state"]
+        self.steps = snapshot["steps"]
+        self.previous_action = snapshot["previous_action"]
+        self._refresh()
+        return self.observation, self._info(program=None, invalid=False, feedback="")
 
     def render(self):
         if self.instance is None:

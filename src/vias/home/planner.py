@@ -1,9 +1,11 @@
 """Optimal plans by breadth-first search over the task-relevant part of the state.
 
 The search expands only actions on the instance's relevant objects (goal objects, their
-holders, goal targets, remote controls, rooms): an action on anything else never shortens
-a plan, so the search stays exact while its branching stays small. Tests check this
-against a search over every admissible action.
+holders, goal targets, remote controls, rooms), on the furniture the agent stands at and
+the goal objects' current holders, and, while the agent holds something the goal does not
+need, on that object and the furniture of the room (to put it down): an action on
+anything else never shortens a plan, so the search stays exact while its branching stays
+small. Tests check this against a search over every admissible action.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from __future__ import annotations
 from heapq import heappop, heappush
 from itertools import count
 
-from vias.home.actions import NO_OBJECT, Action
+from vias.home.actions import NO_OBJECT, OPEN, PUT_IN, PUT_ON, WALK, Action
 from vias.home.tasks import TaskInstance
 from vias.home.world import State
 
@@ -20,12 +22,19 @@ MAX_EXPANSIONS = 200_000
 
 def relevant_actions(instance: TaskInstance, state: State) -> list[Action]:
     relevant = instance.relevant
+    extra = _relevant_now(instance, state)
     return [
         action
         for action in instance.world.admissible(state)
-        if (action.arg0 == NO_OBJECT or action.arg0 in relevant)
-        and (action.arg1 == NO_OBJECT or action.arg1 in relevant)
+        if _touches_only(action, relevant)
+        or (action.template in (WALK, PUT_ON, PUT_IN, OPEN) and _touches_only(action, extra))
     ]
+
+
+def _touches_only(action: Action, ids) -> bool:
+    return (action.arg0 == NO_OBJECT or action.arg0 in ids) and (
+        action.arg1 == NO_OBJECT or action.arg1 in ids
+    )
 
 
 def plan(instance: TaskInstance, state: State | None = None, *, prune: bool = True):
@@ -76,6 +85,32 @@ def plan(instance: TaskInstance, state: State | None = None, *, prune: bool = Tr
     if prune:
         cache[start] = result
     return result
+
+
+def _relevant_now(instance: TaskInstance, state: State) -> frozenset[int]:
+    """What this state adds to the relevant objects, for walking, putting and opening only.
+
+    Mid-episode the agent may have moved a goal object into other furniture (which must
+    then be reached and maybe opened), or hold objects the goal does not need (which must
+    be put down, at the furniture it stands at or on a surface of the room, to free a hand).
+    """
+    world = instance.world
+    relevant = instance.relevant
+    extra = set(relevant)
+    for node_id in relevant:
+        if node_id in world.movable_index:
+            holder = world.location(state, node_id)[1]
+            if holder in world.room_of_furniture:
+                extra.add(holder)
+    if not relevant.issuperset(state.held):
+        # any one surface of the room is as good a place to put it down as another
+        extra.update(state.held)
+        furniture = world.furniture_in_room[state.room]
+        surfaces = [f for f in furniture if f in world.has["SURFACES"]]
+        extra.update(surfaces[:1] or furniture)
+        if state.anchor != NO_OBJECT:
+            extra.add(state.anchor)
+    return frozenset(extra)
 
 
 def lower_bound(instance: TaskInstance, state: State) -> int:

@@ -70,6 +70,14 @@ def describe(world: World, state: State) -> str:
     return " ".join(sentences)
 
 
+# Every word the descriptions, goals and templates use, besides object and room names.
+TEXT_WORDS = (
+    "goal obs you are in the see a an some with on it and open closed off unplugged sit "
+    "close to hold nothing previous action none put turn sofa remotecontrol walk grab "
+    "switch plug stand up then"
+).split()
+
+
 def observation_text(goal: str, description: str, previous_action: str | None) -> str:
     previous = previous_action or "none"
     return f"Goal: {goal} Obs: {description} Previous action: {previous}."

@@ -1,0 +1,88 @@
+"""Command-line flags derived from config dataclasses, so defaults live only in the configs.
+
+Each field becomes ``--field-name`` with the field's type, its default shown in the help,
+and the ``help`` text of its metadata. Nested dataclass fields (``agent``, ``shaping``) are
+flattened: their fields become top-level flags, which therefore must be unique.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import types
+import typing
+from typing import Any
+
+_UNSET = object()
+
+
+def _base_type(annotation) -> tuple[type, bool]:
+    """(the field's type, whether None is allowed)."""
+    origin = typing.get_origin(annotation)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(annotation) if a is not type(None)]
+        return args[0], True
+    return annotation, False
+
+
+def _fields(cls) -> list[tuple[dataclasses.Field, type, bool]]:
+    hints = typing.get_type_hints(cls)
+    return [(f, *_base_type(hints[f.name])) for f in dataclasses.fields(cls)]
+
+
+def add_dataclass_arguments(parser: argparse.ArgumentParser, cls, skip=()) -> None:
+    group = parser.add_argument_group(cls.__name__)
+    for f, kind, optional in _fields(cls):
+        if f.name in skip:
+            continue
+        if dataclasses.is_dataclass(kind):
+            add_dataclass_arguments(parser, kind, skip)
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        help_text = f.metadata.get("help", "")
+        help_text = f"{help_text} (default: {default})" if help_text else f"default: {default}"
+        help_text = help_text.replace("%", "%%")
+        if kind is bool:
+            group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction,
+                               default=_UNSET, help=help_text)
+        else:
+            converter = _optional(kind) if optional else kind
+            group.add_argument(flag, dest=f.name, type=converter, default=_UNSET,
+                               metavar=kind.__name__.upper(), help=help_text)
+
+
+def _optional(kind):
+    def convert(text: str):
+        return None if text.lower() in ("none", "auto", "") else kind(text)
+
+    convert.__name__ = kind.__name__
+    return convert
+
+
+def dataclass_from_args(cls, args: argparse.Namespace, base=None):
+    """An instance of ``cls``: ``base`` (or the defaults) with the flags given on the line."""
+    values: dict[str, Any] = {}
+    for f, kind, _ in _fields(cls):
+        if dataclasses.is_dataclass(kind):
+            values[f.name] = dataclass_from_args(
+                kind, args, getattr(base, f.name) if base is not None else None
+            )
+            continue
+        given = getattr(args, f.name, _UNSET)
+        if given is not _UNSET:
+            values[f.name] = given
+        elif base is not None:
+            values[f.name] = getattr(base, f.name)
+    return cls(**values)
+
+
+def given_flags(cls, args: argparse.Namespace) -> set[str]:
+    """The names of the fields set explicitly on the command line."""
+    names = set()
+    for f, kind, _ in _fields(cls):
+        if dataclasses.is_dataclass(kind):
+            names |= given_flags(kind, args)
+        elif getattr(args, f.name, _UNSET) is not _UNSET:
+            names.add(f.name)
+    return names

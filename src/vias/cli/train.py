@@ -1,0 +1,100 @@
+"""`vias train`: one run; `vias play --checkpoint`: watch what it learned."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from vias.cli import UsageError
+from vias.cli.options import add_dataclass_arguments, dataclass_from_args
+from vias.train.config import RunConfig
+from vias.train.folder import RunFolderError
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "train",
+        help="train one agent (task x method x critic x seed) into a run folder",
+        description="Train on the task's train split, evaluating on held-out test instances "
+        "at step 0 and every --eval-every steps. Rerunning into the same --out resumes from "
+        "the last checkpoint; a finished run does nothing.",
+    )
+    parser.add_argument("--out", required=True, help="run folder (created if missing)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --out with the config saved there")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_dataclass_arguments(parser, RunConfig)
+    parser.set_defaults(func=run)
+
+
+def config_from_args(args) -> RunConfig:
+    saved_path = Path(args.out) / "config.json"
+    base = None
+    if args.resume:
+        if not saved_path.is_file():
+            raise UsageError(f"--resume: {args.out} holds no run (no config.json)")
+        base = RunConfig.from_dict(json.loads(saved_path.read_text()))
+    try:
+        config = dataclass_from_args(RunConfig, args, base)
+        config.validate()
+    except (ValueError, TypeError) as error:
+        raise UsageError(str(error)) from None
+    return config
+
+
+def run(args) -> int:
+    from vias.critics.base import CriticError
+    from vias.train.loop import train
+
+    config = config_from_args(args)
+    try:
+        result = train(config, args.out, quiet=args.quiet)
+    except (RunFolderError, CriticError) as error:
+        raise UsageError(str(error)) from None
+    final = result.metrics[-1] if result.metrics else {}
+    if not args.quiet and final:
+        print(f"{args.out}: step {final['step']}, success rate {float(final['success_rate']):.2f}"
+              f", mean length {float(final['mean_length']):.1f}")
+    return 0
+
+
+def play_checkpoint(args) -> int:
+    """An episode of a learned policy: its choices, the Q of the best alternatives, programs."""
+    from vias.agent import TDQNLearner, Tokenizer
+    from vias.home.env import HouseholdEnv
+    from vias.train import checkpoint as ckpt
+    from vias.train.folder import RunFolder
+
+    folder = RunFolder(args.checkpoint)
+    if not folder.checkpoint_path.is_file():
+        raise UsageError(f"{args.checkpoint} holds no checkpoint (run `vias train` first)")
+    saved = ckpt.load(folder.checkpoint_path)
+    config = RunConfig.from_dict(saved["config"])
+    if args.task and args.task != config.task:
+        print(f"note: the policy was trained on {config.task}; playing {args.task}")
+    env = HouseholdEnv(args.task or config.task, split=args.split, scene=args.scene)
+    tokenizer = Tokenizer.from_dict(saved["tokenizer"])
+    learner = TDQNLearner(config.agent, tokenizer.vocab_size, len(env.templates),
+                          len(env.object_vocabulary), env.template_arity)
+    learner.load_state_dict(saved["learner"])
+    observation, info = env.reset(options={"instance_seed": args.seed})
+    print(f"Policy of {args.checkpoint} (step {saved['step']}), {env.task.title}, "
+          f"{args.split} instance {args.seed}; optimal length "
+          f"{info['instance']['optimal_length']}")
+    print(observation)
+    done = False
+    while not done:
+        q = learner.q_values([tokenizer.encode(observation)], [info["admissible_ids"]])[0]
+        order = np.argsort(-q, kind="stable")
+        chosen = int(order[0])
+        alternatives = ", ".join(f"{info['admissible'][k]} ({q[k]:.3f})"
+                                 for k in order[1:1 + args.top])
+        observation, reward, terminated, truncated, info = env.step(info["admissible"][chosen])
+        print(f"{info['steps']:3d}. {env.previous_action}  Q={q[chosen]:.3f}   "
+              f"{info['program']}")
+        print(f"     next best: {alternatives}")
+        done = terminated or truncated
+    print("success" if info["success"] else "failed", f"after {info['steps']} steps")
+    return 0

@@ -1,0 +1,125 @@
+"""The configuration of one run: typed dataclasses, the single source of defaults.
+
+``RunConfig`` holds what is run (task, method, critic, seed, budget), ``ShapingConfig``
+how the critic shapes learning, and ``AgentConfig`` (``vias.agent``) the TDQN agent.
+The CLI derives its flags from these fields (``vias.cli.options``), so a default lives here
+and only here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vias.agent.config import AgentConfig
+from vias.home.tasks import TASKS, get_task
+from vias.methods import METHODS, get_method
+
+
+def _help(text: str, **kwargs) -> Any:
+    return field(metadata={"help": text}, **kwargs)
+
+
+@dataclass
+class ShapingConfig:
+    query_every: int | None = _help(
+        "environment steps between critic queries during training; default: derived from "
+        "the instance's optimal plan length (query_fraction x length)", default=None
+    )
+    query_fraction: float = _help(
+        "query interval as a fraction of the optimal plan length (8 steps -> every 4)",
+        default=0.5,
+    )
+    rs_eta: float = _help("reward shaping: r + eta * rating (rating in -1, 0, +1)", default=0.1)
+    vis_observations: int = _help(
+        "VIS: observations collected by a random agent before training", default=400
+    )
+    vis_updates: int = _help("VIS: pre-training updates on the collected pairs", default=600)
+    vis_batch: int = _help("VIS: observations per pre-training update", default=32)
+    demos: str | None = _help(
+        "VIS: a JSONL file of demonstration transcripts to collect observations from "
+        "instead of a random agent", default=None
+    )
+
+    def validate(self) -> None:
+        if self.query_every is not None and self.query_every < 1:
+            raise ValueError(f"query_every must be >= 1, got {self.query_every}")
+        if not 0 < self.query_fraction <= 4:
+            raise ValueError(f"query_fraction must be in (0, 4], got {self.query_fraction}")
+        for name in ("vis_observations", "vis_updates", "vis_batch"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.demos is not None and not Path(self.demos).is_file():
+            raise ValueError(f"demos file not found: {self.demos}")
+
+
+@dataclass
+class RunConfig:
+    task: str = _help(f"task: {', '.join(TASKS)}", default="setup-table")
+    method: str = _help(f"method: {', '.join(METHODS)}", default="tdqn")
+    critic: str = _help(
+        "critic spec: minilm, oracle[:SIGMA], openai:MODEL, llamacpp[:PATH.gguf]",
+        default="minilm",
+    )
+    seed: int = _help("seed of every random generator of the run", default=0)
+    steps: int = _help("environment steps of training", default=20_000)
+    eval_every: int = _help("environment steps between evaluations", default=1_000)
+    eval_episodes: int = _help("greedy episodes per evaluation (held-out instances)", default=10)
+    checkpoint_every: int = _help("environment steps between checkpoints", default=2_000)
+    scene: str | None = _help("a VirtualHome scene graph JSON instead of generated homes",
+                              default=None)
+    max_episode_steps: int | None = _help(
+        "step limit of an episode; default max(20, 4 x optimal length)", default=None
+    )
+    critic_offline: bool = _help("answer critic queries only from the cache", default=False)
+    critic_cache: str | None = _help("critic cache file (default: the user cache)", default=None)
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    shaping: ShapingConfig = field(default_factory=ShapingConfig)
+
+    def validate(self) -> None:
+        get_task(self.task)
+        method = get_method(self.method)
+        if self.steps < 0:
+            raise ValueError(f"steps must be >= 0, got {self.steps}")
+        for name in ("eval_every", "eval_episodes", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+        if self.max_episode_steps is not None and self.max_episode_steps < 1:
+            raise ValueError("max_episode_steps must be >= 1")
+        if self.scene is not None and not Path(self.scene).is_file():
+            raise ValueError(f"scene file not found: {self.scene}")
+        if method.uses_critic and not self.critic:
+            raise ValueError(f"method {self.method} needs a critic: pass --critic")
+        self.agent.validate()
+        self.shaping.validate()
+
+    @property
+    def uses_critic(self) -> bool:
+        return get_method(self.method).uses_critic
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def identity(self) -> dict[str, Any]:
+        """The settings that determine the results (what must match to resume)."""
+        data = self.to_dict()
+        if not self.uses_critic:
+            data["critic"] = None
+        data.pop("critic_offline")
+        data.pop("critic_cache")
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RunConfig:
+        data = dict(data)
+        agent = AgentConfig(**data.pop("agent", {}))
+        shaping = ShapingConfig(**data.pop("shaping", {}))
+        return cls(**data, agent=agent, shaping=shaping)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)

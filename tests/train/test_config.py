@@ -1,0 +1,59 @@
+import dataclasses
+
+import pytest
+
+from vias.cli import main
+from vias.cli.options import dataclass_from_args
+from vias.cli.train import register
+from vias.train.config import RunConfig
+
+
+def parse(argv):
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    return parser.parse_args(["train", *argv])
+
+
+def test_cli_defaults_are_the_dataclass_defaults():
+    config = dataclass_from_args(RunConfig, parse(["--out", "x"]))
+    assert config == RunConfig()
+
+
+def test_cli_flags_reach_nested_configs():
+    args = parse(["--out", "x", "--gamma", "0.5", "--query-every", "3", "--steps", "7",
+                  "--critic-offline"])
+    config = dataclass_from_args(RunConfig, args)
+    assert config.agent.gamma == 0.5
+    assert config.shaping.query_every == 3
+    assert config.steps == 7
+    assert config.critic_offline is True
+    assert dataclasses.replace(config, steps=20_000) != RunConfig()
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--steps", "-5"], "steps must be >= 0"),
+        (["--gamma", "1.5"], "gamma"),
+        (["--batch-size", "0"], "batch_size"),
+        (["--task", "cook-dinner"], "unknown task"),
+        (["--method", "dqn++"], "unknown method"),
+        (["--eval-every", "0"], "eval_every"),
+        (["--beta-schedule", "sometimes"], "beta_schedule"),
+    ],
+)
+def test_bad_input_fails_before_any_work(tmp_path, capsys, flags, message):
+    out = tmp_path / "run"
+    code = main(["train", "--out", str(out), "--quiet", *flags])
+    assert code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_config_round_trips_through_json():
+    config = RunConfig(task="turn-on-tv", method="tdqn-vias", seed=3)
+    import json
+
+    assert RunConfig.from_dict(json.loads(config.to_json())) == config

@@ -1,0 +1,76 @@
+"""Determinism and bit-exact resume, the second after a SIGKILL in a subprocess."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from vias.train.folder import NONDETERMINISTIC_COLUMNS, RunFolder
+from vias.train.loop import train
+
+
+def comparable(out):
+    rows = RunFolder(out).read_metrics()
+    return [{k: v for k, v in row.items() if k not in NONDETERMINISTIC_COLUMNS} for row in rows]
+
+
+def test_same_seed_same_metrics(tmp_path, tiny):
+    train(tiny(), tmp_path / "a", quiet=True)
+    train(tiny(), tmp_path / "b", quiet=True)
+    a, b = comparable(tmp_path / "a"), comparable(tmp_path / "b")
+    assert a == b
+    assert len(a) == 4 and a[-1]["loss"] != ""
+
+
+def test_other_seed_other_metrics(tmp_path, tiny):
+    train(tiny(), tmp_path / "a", quiet=True)
+    train(tiny(seed=1), tmp_path / "b", quiet=True)
+    assert comparable(tmp_path / "a") != comparable(tmp_path / "b")
+
+
+def _cli(out, config):
+    return [sys.executable, "-m", "vias", "train", "--out", str(out), "--quiet",
+            "--task", config.task, "--method", config.method, "--critic", config.critic,
+            "--steps", str(config.steps), "--eval-every", str(config.eval_every),
+            "--eval-episodes", str(config.eval_episodes),
+            "--checkpoint-every", str(config.checkpoint_every),
+            "--hidden-size", str(config.agent.hidden_size),
+            "--embedding-dim", str(config.agent.embedding_dim),
+            "--batch-size", str(config.agent.batch_size),
+            "--learning-starts", str(config.agent.learning_starts),
+            "--target-sync-every", str(config.agent.target_sync_every),
+            "--buffer-size", str(config.agent.buffer_size),
+            "--per-beta-steps", str(config.agent.per_beta_steps),
+            "--vis-observations", str(config.shaping.vis_observations),
+            "--vis-updates", str(config.shaping.vis_updates),
+            "--vis-batch", str(config.shaping.vis_batch)]
+
+
+def test_resume_after_sigkill_gives_the_same_metrics(tmp_path, tiny):
+    config = tiny(method="tdqn-vias", critic="oracle:0.1", steps=400, checkpoint_every=60,
+                  eval_every=100)
+    reference = tmp_path / "reference"
+    train(config, reference, quiet=True)
+
+    out = tmp_path / "killed"
+    env = {**os.environ, "PYTHONHASHSEED": "0"}
+    process = subprocess.Popen(_cli(out, config), env=env)
+    checkpoint = out / "checkpoint.pt"
+    deadline = time.monotonic() + 120
+    while not checkpoint.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    first_checkpoint = checkpoint.stat().st_mtime_ns
+    while checkpoint.stat().st_mtime_ns == first_checkpoint and time.monotonic() < deadline:
+        time.sleep(0.05)  # wait for a checkpoint written during training, then kill mid-run
+    time.sleep(0.3)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert not (out / "result.json").exists(), "killed too late: the run had finished"
+
+    resumed = subprocess.run(_cli(out, config), env=env, capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    assert comparable(out) == comparable(reference)
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["method"] == "tdqn-vias"
