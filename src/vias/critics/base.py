@@ -27,7 +27,6 @@ from the values with :func:`rating_from_values`:
 
 from __future__ import annotations
 
-import abc
 import dataclasses
 import math
 import threading
@@ -176,7 +175,7 @@ def rating_from_values(
     return 0
 
 
-class Critic(abc.ABC):
+class Critic:
     """Base of all critics. Subclasses implement :meth:`score` (or :meth:`score_answers`).
 
     Attributes:
@@ -185,6 +184,7 @@ class Critic(abc.ABC):
         is_language_model: false only for stand-ins such as the oracle.
         prompt_version: the version of the prompt or formula; part of the cache key.
         rates_by_scores: true when :meth:`rate` is derived from :meth:`score`.
+        rate_prompt_version: the version of the rating prompt (critics that ask for ratings).
         cacheable: false for critics whose answers depend on ``context`` (not cached).
     """
 
@@ -193,6 +193,7 @@ class Critic(abc.ABC):
     is_language_model: bool = True
     prompt_version: str = ""
     rates_by_scores: bool = True
+    rate_prompt_version: str = ""
     cacheable: bool = True
 
     def __init__(self) -> None:
@@ -208,8 +209,9 @@ class Critic(abc.ABC):
     def score_answers(self, queries: Sequence[CriticQuery]) -> list[Answer]:
         """Like :meth:`score`, with a per-query failure flag (used by the cache)."""
         if type(self).score is Critic.score:
-            raise NotImplementedError(f"{type(self).__name__} implements neither score nor "
-                                      "score_answers")
+            raise NotImplementedError(
+                f"{type(self).__name__} implements neither score nor score_answers"
+            )
         out = []
         for q, v in zip(queries, self.score(queries), strict=True):
             values = clean_values(v, len(q.actions))

@@ -17,7 +17,9 @@ written, so readers never see a half-written answer.
 without calling the critic; misses are sent to the critic in one batch and
 stored, except failed answers (NaN because of an error), so that a later run
 can fill them. With ``offline=True`` only the cache answers and a miss raises
-:class:`~vias.critics.base.CacheMiss`.
+:class:`~vias.critics.base.CacheMiss`. Critics marked ``cacheable = False`` (the
+oracle, whose answers depend on the simulator state rather than on the text) pass
+straight through.
 
 Default location: ``$VIAS_CACHE_DIR/critic-cache.sqlite``, else
 ``~/.cache/vias/critic-cache.sqlite``.
@@ -25,6 +27,7 @@ Default location: ``$VIAS_CACHE_DIR/critic-cache.sqlite``, else
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -126,7 +129,9 @@ class CriticCache:
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
             except OSError as error:
-                raise CriticError(f"cannot create cache folder {self.path.parent}: {error}") from None
+                raise CriticError(
+                    f"cannot create cache folder {self.path.parent}: {error}"
+                ) from None
         self._retry(self._init_schema)
 
     # -- connections --------------------------------------------------------------------
@@ -186,10 +191,8 @@ class CriticCache:
         with self._conns_lock:
             conns, self._all_conns = self._all_conns, []
         for conn in conns:
-            try:
+            with contextlib.suppress(sqlite3.Error):
                 conn.close()
-            except sqlite3.Error:
-                pass
         if self._memory_conn is not None:
             self._memory_conn.close()
             self._memory_conn = None
@@ -309,9 +312,11 @@ class CriticCache:
 class CachedCritic(Critic):
     """Any critic behind a :class:`CriticCache`.
 
-    ``stats`` combines the cache's counters (queries, hits, misses, seconds,
-    saved_seconds = stored latency of the hits) with the inner critic's
-    (failures, requests, tokens, cost, critic_seconds).
+    ``stats`` combines the cache's counters (queries, hits, misses, seconds in total,
+    critic_seconds spent in the inner critic, saved_seconds = stored latency of the hits)
+    with the inner critic's (failures, requests, retries, repairs, tokens, cost).
+    Critics with ``cacheable = False`` (answers depending on ``query.context``, such as
+    the oracle) are always asked, offline or not.
     """
 
     def __init__(self, inner: Critic, cache: CriticCache, *, offline: bool = False) -> None:
@@ -363,7 +368,7 @@ class CachedCritic(Critic):
             completion_tokens=inner.completion_tokens,
             cost_usd=inner.cost_usd,
             seconds=self._own.seconds,
-            critic_seconds=inner.seconds,
+            critic_seconds=self._own.critic_seconds,
             saved_seconds=self._own.saved_seconds,
         )
         return out
@@ -390,7 +395,9 @@ class CachedCritic(Critic):
         self.cache.close()
 
     def __repr__(self) -> str:
-        return f"CachedCritic({self.inner!r}, cache={str(self.cache.path)!r}, offline={self.offline})"
+        return (
+            f"CachedCritic({self.inner!r}, cache={str(self.cache.path)!r}, offline={self.offline})"
+        )
 
     # -- scoring ------------------------------------------------------------------------
 
@@ -407,13 +414,13 @@ class CachedCritic(Critic):
     def score_answers(self, queries: Sequence[CriticQuery]) -> list[Answer]:
         start = time.perf_counter()
         queries = list(queries)
-        if not self.cacheable:
-            if self.offline:
-                raise CacheMiss(f"critic {self.name!r} is not cacheable and cannot run offline")
+        if not self.cacheable:  # answers depend on the context (the oracle): always asked
             answers = self.inner.score_answers(queries)
             self._own.queries += len(queries)
             self._own.misses += len(queries)
-            self._own.seconds += time.perf_counter() - start
+            elapsed = time.perf_counter() - start
+            self._own.seconds += elapsed
+            self._own.critic_seconds += elapsed
             return answers
         keys = [cache_key(self._identity, "score", q) for q in queries]
         found = self.cache.get_many(keys)
@@ -439,7 +446,9 @@ class CachedCritic(Critic):
             unique = [i for i in todo if first.setdefault(keys[i], i) == i]
             t0 = time.perf_counter()
             answers = self.inner.score_answers([queries[i] for i in unique])
-            latency = (time.perf_counter() - t0) / max(1, len(unique))
+            elapsed = time.perf_counter() - t0
+            self._own.critic_seconds += elapsed
+            latency = elapsed / max(1, len(unique))
             by_key = {keys[i]: a for i, a in zip(unique, answers, strict=True)}
             rows = [
                 (keys[i], self._identity, "score", _encode_values(a.values), latency)
@@ -460,7 +469,12 @@ class CachedCritic(Critic):
         if self.inner.rates_by_scores:
             return rating_from_values(self.score([query])[0], index)
         start = time.perf_counter()
-        key = cache_key(self._identity, "rate", query, extra=executed_action)
+        identity = {
+            **self._identity,
+            "prompt_version": self.inner.rate_prompt_version
+            or self._identity.get("prompt_version", ""),
+        }
+        key = cache_key(identity, "rate", query, extra=executed_action)
         if self.cacheable:
             row = self.cache.get_many([key]).get(key)
             if row is not None:
@@ -474,8 +488,9 @@ class CachedCritic(Critic):
         t0 = time.perf_counter()
         rating = self.inner.rate(query, executed_action)
         latency = time.perf_counter() - t0
+        self._own.critic_seconds += latency
         if rating is not None and self.cacheable:
-            self.cache.put_many([(key, self._identity, "rate", json.dumps(rating), latency)])
+            self.cache.put_many([(key, identity, "rate", json.dumps(rating), latency)])
         self._own.queries += 1
         self._own.misses += 1
         self._own.seconds += time.perf_counter() - start

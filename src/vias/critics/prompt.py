@@ -35,6 +35,7 @@ __all__ = [
     "PROMPT_VERSION",
     "RATE_PROMPT_VERSION",
     "YESNO_PROMPT_VERSION",
+    "goal_text",
     "parse_rating",
     "parse_values",
     "rate_messages",
@@ -45,7 +46,7 @@ __all__ = [
 
 PROMPT_VERSION = "vias-qvalue-fewshot-v1"
 RATE_PROMPT_VERSION = "vias-rating-v1"
-YESNO_PROMPT_VERSION = "vias-yesno-v1"
+YESNO_PROMPT_VERSION = "vias-yesno-goal-v1"
 
 Message = dict[str, str]
 
@@ -105,7 +106,12 @@ _EXAMPLES: tuple[tuple[str, str, tuple[str, ...], tuple[float, ...]], ...] = (
         "Goal: put the cupcake on the kitchentable. Obs: You are in the kitchen. You see a "
         "kitchentable, a stove, a fridge (closed). You hold nothing. Previous action: walk to "
         "the kitchen.",
-        ("open the fridge", "switch on the stove", "walk to the kitchentable", "walk to the bathroom"),
+        (
+            "open the fridge",
+            "switch on the stove",
+            "walk to the kitchentable",
+            "walk to the bathroom",
+        ),
         (0.8, 0.05, 0.3, 0.05),
     ),
     (
@@ -124,11 +130,16 @@ def score_messages(query: CriticQuery, *, gamma: float = 0.9) -> list[Message]:
     messages: list[Message] = [{"role": "system", "content": _system_q(gamma)}]
     for goal, observation, actions, values in _EXAMPLES:
         messages.append(
-            {"role": "user", "content": _describe(goal, observation, actions) + "\n" + _ask_q(len(actions))}
+            {
+                "role": "user",
+                "content": _describe(goal, observation, actions) + "\n" + _ask_q(len(actions)),
+            }
         )
         answer = {str(i): v for i, v in enumerate(values, start=1)}
         messages.append({"role": "assistant", "content": json.dumps(answer)})
-    content = _describe(query.goal, query.observation, query.actions) + "\n" + _ask_q(len(query.actions))
+    content = (
+        _describe(query.goal, query.observation, query.actions) + "\n" + _ask_q(len(query.actions))
+    )
     messages.append({"role": "user", "content": content})
     return messages
 
@@ -161,12 +172,21 @@ def _json_candidates(text: str) -> list[str]:
     return out
 
 
+_PAIR_RE = re.compile(r'"([^"{}]{1,200})"\s*:\s*(-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)\s*[,}]')
+
+
 def _load_json(text: str) -> Any:
     for candidate in _json_candidates(text):
         try:
             return json.loads(candidate)
         except (ValueError, RecursionError):
             continue
+    # an object cut off by the token limit: keep its complete "key": number pairs
+    start = text.find("{")
+    if start >= 0:
+        pairs = dict(_PAIR_RE.findall(text[start:] + "}"))
+        if pairs:
+            return {k: float(v) for k, v in pairs.items()}
     return None
 
 
@@ -177,7 +197,9 @@ def _number(value: Any) -> float | None:
         return float(value)
     if isinstance(value, str):
         try:
-            return float(value.strip().rstrip("%")) / (100.0 if value.strip().endswith("%") else 1.0)
+            return float(value.strip().rstrip("%")) / (
+                100.0 if value.strip().endswith("%") else 1.0
+            )
         except ValueError:
             return None
     if isinstance(value, dict):
@@ -204,8 +226,9 @@ def _index_of(key: str, actions: tuple[str, ...], lookup: dict[str, int]) -> int
 def parse_values(text: str, actions: tuple[str, ...]) -> tuple[np.ndarray, bool]:
     """Values of ``actions`` from a model's answer, and whether the answer was usable.
 
-    Out-of-range values are clipped to [0, 1]; missing actions are NaN. The answer is
-    unusable (second element False) when it holds no JSON or no value for any action.
+    Out-of-range values are clipped to [0, 1]; missing actions are NaN. An object cut off
+    by the token limit keeps its complete ``"key": number`` pairs. The answer is unusable
+    (second element False) when it holds no JSON or no value for any action.
     """
     n = len(actions)
     values = np.full(n, np.nan, dtype=np.float64)
@@ -222,8 +245,10 @@ def parse_values(text: str, actions: tuple[str, ...]) -> tuple[np.ndarray, bool]
             if i is not None and v is not None and math.isfinite(v):
                 values[i] = v
     elif isinstance(data, list):
-        if len(data) == n and all(_number(x) is not None for x in data) and not any(
-            isinstance(x, dict) for x in data
+        if (
+            len(data) == n
+            and all(_number(x) is not None for x in data)
+            and not any(isinstance(x, dict) for x in data)
         ):
             for i, raw in enumerate(data):
                 v = _number(raw)
@@ -289,18 +314,29 @@ def parse_rating(text: str) -> int | None:
 
 # -- yes / no ------------------------------------------------------------------------------
 
-_YESNO_SYSTEM = (
-    "You help a household robot. You are told its goal, what it sees and one action it could "
-    "take next. Say whether that action is a useful step toward the goal. Answer yes or no."
-)
+
+def goal_text(query: CriticQuery) -> str:
+    """The goal of a query: its ``goal`` field, else the observation's ``Goal:`` sentence."""
+    if query.goal.strip():
+        return query.goal.strip()
+    match = _GOAL_RE.search(query.observation)
+    return match.group(1).strip().rstrip(".") if match else query.observation
+
+
+_GOAL_RE = re.compile(r"Goal:\s*(.*?)\.?\s*(?=Obs:|$)", re.S)
 
 
 def yesno_messages(query: CriticQuery, action: str) -> list[Message]:
-    """One action's yes / no question; everything before the action is shared by a query's
-    actions, so a server with prompt caching evaluates it once."""
-    goal = query.goal or "see the observation"
+    """One action's yes / no question: is ``action`` a step toward the goal?
+
+    Only the goal and the action are shown. With the default 135M-parameter model the
+    observation made the answers worse (it drowns the goal; measured on hand-written
+    states: top-1 agreement 0.3 with the observation, 0.5 without); larger local models
+    should use the few-shot Q-value prompt (``mode="json"``) instead.
+    """
+    goal = goal_text(query).rstrip(".")
     content = (
-        f"Goal: {goal}\nObservation: {query.observation}\n"
-        f"Action: {action}\nIs this action a useful step toward the goal? Answer yes or no."
+        f"Goal: {goal}.\nAction: {action}.\n"
+        "Does this action help achieve the goal? Answer yes or no."
     )
-    return [{"role": "system", "content": _YESNO_SYSTEM}, {"role": "user", "content": content}]
+    return [{"role": "user", "content": content}]
