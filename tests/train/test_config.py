@@ -22,8 +22,9 @@ def test_cli_defaults_are_the_dataclass_defaults():
 
 
 def test_cli_flags_reach_nested_configs():
-    args = parse(["--out", "x", "--gamma", "0.5", "--query-every", "3", "--steps", "7",
-                  "--critic-offline"])
+    args = parse(
+        ["--out", "x", "--gamma", "0.5", "--query-every", "3", "--steps", "7", "--critic-offline"]
+    )
     config = dataclass_from_args(RunConfig, args)
     assert config.agent.gamma == 0.5
     assert config.shaping.query_every == 3

@@ -31,26 +31,55 @@ def test_other_seed_other_metrics(tmp_path, tiny):
 
 
 def _cli(out, config):
-    return [sys.executable, "-m", "vias", "train", "--out", str(out), "--quiet",
-            "--task", config.task, "--method", config.method, "--critic", config.critic,
-            "--steps", str(config.steps), "--eval-every", str(config.eval_every),
-            "--eval-episodes", str(config.eval_episodes),
-            "--checkpoint-every", str(config.checkpoint_every),
-            "--hidden-size", str(config.agent.hidden_size),
-            "--embedding-dim", str(config.agent.embedding_dim),
-            "--batch-size", str(config.agent.batch_size),
-            "--learning-starts", str(config.agent.learning_starts),
-            "--target-sync-every", str(config.agent.target_sync_every),
-            "--buffer-size", str(config.agent.buffer_size),
-            "--per-beta-steps", str(config.agent.per_beta_steps),
-            "--vis-observations", str(config.shaping.vis_observations),
-            "--vis-updates", str(config.shaping.vis_updates),
-            "--vis-batch", str(config.shaping.vis_batch)]
+    return [
+        sys.executable,
+        "-m",
+        "vias",
+        "train",
+        "--out",
+        str(out),
+        "--quiet",
+        "--task",
+        config.task,
+        "--method",
+        config.method,
+        "--critic",
+        config.critic,
+        "--steps",
+        str(config.steps),
+        "--eval-every",
+        str(config.eval_every),
+        "--eval-episodes",
+        str(config.eval_episodes),
+        "--checkpoint-every",
+        str(config.checkpoint_every),
+        "--hidden-size",
+        str(config.agent.hidden_size),
+        "--embedding-dim",
+        str(config.agent.embedding_dim),
+        "--batch-size",
+        str(config.agent.batch_size),
+        "--learning-starts",
+        str(config.agent.learning_starts),
+        "--target-sync-every",
+        str(config.agent.target_sync_every),
+        "--buffer-size",
+        str(config.agent.buffer_size),
+        "--per-beta-steps",
+        str(config.agent.per_beta_steps),
+        "--vis-observations",
+        str(config.shaping.vis_observations),
+        "--vis-updates",
+        str(config.shaping.vis_updates),
+        "--vis-batch",
+        str(config.shaping.vis_batch),
+    ]
 
 
 def test_resume_after_sigkill_gives_the_same_metrics(tmp_path, tiny):
-    config = tiny(method="tdqn-vias", critic="oracle:0.1", steps=400, checkpoint_every=60,
-                  eval_every=100)
+    config = tiny(
+        method="tdqn-vias", critic="oracle:0.1", steps=400, checkpoint_every=60, eval_every=100
+    )
     reference = tmp_path / "reference"
     train(config, reference, quiet=True)
 

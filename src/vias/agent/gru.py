@@ -14,8 +14,8 @@ parameters are those of an ``nn.GRU`` (tests check outputs and gradients against
 
 Sequences are processed packed (rows sorted by length, longest first, time-major), so a
 padded step costs nothing, and the result is the hidden state after each sequence's own
-last token. The caller gives the input projections ``gi = W_i x + b_i`` of every packed
-token; see ``TDQNNetwork`` for how those come from a vocabulary table.
+last token. The caller gives the input terms ``gi = W_i x + b_i + [b_hr, b_hz, 0]`` of every
+packed token; see ``TDQNNetwork.encode`` for how those come from a vocabulary table.
 """
 
 from __future__ import annotations
@@ -64,31 +64,42 @@ class PackedLayout:
 
 
 def _forward_steps(
-    gi: torch.Tensor, w_hh: torch.Tensor, b_hh: torch.Tensor, layout: PackedLayout
+    gi: torch.Tensor, w_hh: torch.Tensor, b_hn: torch.Tensor, layout: PackedLayout
 ) -> tuple[torch.Tensor, ...]:
-    """Run the recurrence over packed inputs; returns the per-step buffers the backward needs."""
+    """Run the recurrence over packed inputs; returns the per-step buffers the backward needs.
+
+    Per step: one matrix product and six elementwise ops; every per-step view is made up
+    front with ``split`` (slicing inside the loop costs as much as the arithmetic here).
+    Returns h_t, W_hh h_{t-1} (+ b_hn in the n block), the r and z gates and n, all packed.
+    """
     n_packed, three_h = gi.shape
     hidden = three_h // 3
+    sizes = layout.batch_sizes
     out = gi.new_empty(n_packed, hidden)  # h_t of every packed (row, step)
-    gh = gi.new_empty(n_packed, three_h)  # W_hh h_{t-1} + b_hh
+    gh = gi.new_empty(n_packed, three_h)  # W_hh h_{t-1}, then + b_hn in the n block
     rz = gi.new_empty(n_packed, 2 * hidden)  # r and z gates
     cand = gi.new_empty(n_packed, hidden)  # candidate n
     w_hh_t = w_hh.t()
-    h_prev = gi.new_zeros(layout.batch_sizes[0] if layout.batch_sizes else 0, hidden)
-    prev_off = -1
-    for n, off in zip(layout.batch_sizes, layout.offsets, strict=True):
-        hp = h_prev[:n] if prev_off < 0 else out[prev_off : prev_off + n]
-        gh_t = gh[off : off + n]
-        torch.addmm(b_hh, hp, w_hh_t, out=gh_t)
-        gi_t = gi[off : off + n]
-        rz_t = rz[off : off + n]
-        torch.add(gi_t[:, : 2 * hidden], gh_t[:, : 2 * hidden], out=rz_t)
-        rz_t.sigmoid_()
-        n_t = cand[off : off + n]
-        torch.addcmul(gi_t[:, 2 * hidden :], rz_t[:, :hidden], gh_t[:, 2 * hidden :], out=n_t)
-        n_t.tanh_()
-        torch.addcmul(n_t, rz_t[:, hidden:], hp - n_t, out=out[off : off + n])  # h' = n + z(h-n)
-        prev_off = off
+    views = zip(
+        gi[:, : 2 * hidden].split(sizes),
+        gi[:, 2 * hidden :].split(sizes),
+        gh.split(sizes),
+        rz.split(sizes),
+        cand.split(sizes),
+        out.split(sizes),
+        strict=True,
+    )
+    h_prev = gi.new_zeros(sizes[0] if sizes else 0, hidden)
+    for gi_rz_t, gi_n_t, gh_t, rz_t, n_t, out_t in views:
+        hp = h_prev[: out_t.shape[0]]
+        torch.mm(hp, w_hh_t, out=gh_t)
+        torch.add(gi_rz_t, gh_t[:, : 2 * hidden], out=rz_t)
+        rz_t.sigmoid_()  # r, z
+        gh_n_t = gh_t[:, 2 * hidden :].add_(b_hn)
+        torch.addcmul(gi_n_t, rz_t[:, :hidden], gh_n_t, out=n_t)
+        n_t.tanh_()  # n
+        torch.lerp(n_t, hp, rz_t[:, hidden:], out=out_t)  # h' = n + z (h - n)
+        h_prev = out_t
     return out, gh, rz, cand
 
 
@@ -98,17 +109,25 @@ def _previous_hidden(out: torch.Tensor, layout: PackedLayout) -> torch.Tensor:
     return padded.index_select(0, layout.prev_index + 1)
 
 
+_aten = torch.ops.aten
+
+
 class _PackedGRU(torch.autograd.Function):
     @staticmethod
-    def forward(ctx, gi, w_hh, b_hh, layout):
-        out, gh, rz, cand = _forward_steps(gi, w_hh, b_hh, layout)
-        hidden = w_hh.shape[1]
+    def forward(ctx, gi, w_hh, b_hn, layout):
+        out, gh, rz, cand = _forward_steps(gi, w_hh, b_hn, layout)
+        n_packed, hidden = out.shape
         hp = _previous_hidden(out, layout)
         r, z = rz[:, :hidden], rz[:, hidden:]
-        # Gate derivatives, for all steps at once: d(h')/d(pre-activations) = dh' * coeff
-        a = (1 - z) * (1 - cand * cand)  # dn_pre = dh * a
-        coeff = torch.cat([a * gh[:, 2 * hidden :] * r * (1 - r), (hp - cand) * z * (1 - z), a * r], 1)
-        ctx.save_for_backward(w_hh, z, a, coeff, hp)
+        # Gate derivatives for all steps at once. With dh the gradient of h_t:
+        #   d n_pre = dh (1 - z)(1 - n^2) = dh a,   d r_pre = d n_pre gh_n r (1 - r),
+        #   d z_pre = dh (h_{t-1} - n) z (1 - z),  so d(W_hh h_{t-1}) = dh * coeff per block
+        a = _aten.tanh_backward(1 - z, cand)
+        coeff = gi.new_empty(n_packed, 3 * hidden)
+        _aten.sigmoid_backward.grad_input(a * gh[:, 2 * hidden :], r, grad_input=coeff[:, :hidden])
+        _aten.sigmoid_backward.grad_input(hp - cand, z, grad_input=coeff[:, hidden : 2 * hidden])
+        torch.mul(a, r, out=coeff[:, 2 * hidden :])
+        ctx.save_for_backward(w_hh, z, a, coeff, hp)  # z: a strided view of rz, not copied
         ctx.layout = layout
         return out.index_select(0, layout.last_index)
 
@@ -117,38 +136,40 @@ class _PackedGRU(torch.autograd.Function):
         w_hh, z, a, coeff, hp = ctx.saved_tensors
         layout: PackedLayout = ctx.layout
         n_packed, hidden = z.shape
+        sizes = layout.batch_sizes
         dh = grad_last.new_zeros(n_packed, hidden)  # total dL/dh_t per packed position
         dh.index_copy_(0, layout.last_index, grad_last.contiguous())
         dgh = grad_last.new_empty(n_packed, 3 * hidden)  # dL/d(W_hh h_{t-1} + b_hh)
-        steps = list(zip(layout.batch_sizes, layout.offsets, strict=True))
-        for t in range(len(steps) - 1, -1, -1):
-            n, off = steps[t]
-            dh_t = dh[off : off + n]
-            dgh_t = dgh[off : off + n]
-            torch.mul(
-                coeff[off : off + n].view(n, 3, hidden), dh_t.unsqueeze(1), out=dgh_t.view(n, 3, hidden)
-            )
+        dh_s = dh.split(sizes)
+        dgh_s = dgh.view(n_packed, 3, hidden).split(sizes)
+        dgh_flat_s = dgh.split(sizes)
+        coeff_s = coeff.view(n_packed, 3, hidden).split(sizes)
+        z_s = z.split(sizes)
+        for t in range(len(sizes) - 1, -1, -1):
+            dh_t = dh_s[t]
+            torch.mul(coeff_s[t], dh_t.unsqueeze(1), out=dgh_s[t])
             if t > 0:
-                prev_off = steps[t - 1][1]
-                dh_prev = dh[prev_off : prev_off + n]  # rows 0..n-1 are the same sequences
-                torch.mm(dgh_t, w_hh, out=dh_prev)
-                dh_prev.addcmul_(dh_t, z[off : off + n])
-        dgi = dgh.clone()
-        dgi[:, 2 * hidden :] = dh * a  # the input's n-gate term is not scaled by r
+                # rows 0..n-1 of step t-1 are the same sequences as step t
+                dh_prev = dh_s[t - 1][: sizes[t]]
+                torch.mm(dgh_flat_s[t], w_hh, out=dh_prev)
+                dh_prev.addcmul_(dh_t, z_s[t])
         grad_w_hh = dgh.t().mm(hp)
-        grad_b_hh = dgh.sum(0)
-        return dgi, grad_w_hh, grad_b_hh, None
+        grad_b_hn = dgh[:, 2 * hidden :].sum(0)
+        torch.mul(dh, a, out=dgh[:, 2 * hidden :])  # d gi: the input's n-term is not scaled by r
+        return dgh, grad_w_hh, grad_b_hn, None
 
 
 def packed_gru(
-    gi: torch.Tensor, w_hh: torch.Tensor, b_hh: torch.Tensor, layout: PackedLayout
+    gi: torch.Tensor, w_hh: torch.Tensor, b_hn: torch.Tensor, layout: PackedLayout
 ) -> torch.Tensor:
     """Final hidden state of each sequence, in the layout's sorted row order.
 
-    gi: [N, 3H] input projections of the packed tokens (``layout.token_index`` order).
-    w_hh: [3H, H], b_hh: [3H] as in ``nn.GRU`` (gate order r, z, n).
+    gi: [N, 3H] input terms of the packed tokens (``layout.token_index`` order), gate order
+        r, z, n as in ``nn.GRU``: ``W_i x + b_i + [b_hr, b_hz, 0]`` (the recurrent r and z
+        biases only ever add to the input term, so the caller folds them in).
+    w_hh: [3H, H] = ``nn.GRU.weight_hh_l0``; b_hn: [H], the n-gate part of ``bias_hh_l0``.
     """
-    if torch.is_grad_enabled() and (gi.requires_grad or w_hh.requires_grad or b_hh.requires_grad):
-        return _PackedGRU.apply(gi, w_hh, b_hh, layout)
-    out, _, _, _ = _forward_steps(gi, w_hh, b_hh, layout)
+    if torch.is_grad_enabled() and (gi.requires_grad or w_hh.requires_grad or b_hn.requires_grad):
+        return _PackedGRU.apply(gi, w_hh, b_hn, layout)
+    out = _forward_steps(gi, w_hh, b_hn, layout)[0]
     return out.index_select(0, layout.last_index)

@@ -44,12 +44,23 @@ def add_dataclass_arguments(parser: argparse.ArgumentParser, cls, skip=()) -> No
         help_text = f"{help_text} (default: {default})" if help_text else f"default: {default}"
         help_text = help_text.replace("%", "%%")
         if kind is bool:
-            group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction,
-                               default=_UNSET, help=help_text)
+            group.add_argument(
+                flag,
+                dest=f.name,
+                action=argparse.BooleanOptionalAction,
+                default=_UNSET,
+                help=help_text,
+            )
         else:
             converter = _optional(kind) if optional else kind
-            group.add_argument(flag, dest=f.name, type=converter, default=_UNSET,
-                               metavar=kind.__name__.upper(), help=help_text)
+            group.add_argument(
+                flag,
+                dest=f.name,
+                type=converter,
+                default=_UNSET,
+                metavar=kind.__name__.upper(),
+                help=help_text,
+            )
 
 
 def _optional(kind):

@@ -14,7 +14,9 @@ def register(subparsers) -> None:
     parser.add_argument("--task", required=True, help=f"one of {', '.join(TASKS)}")
     parser.add_argument("--seed", type=int, default=0, help="instance seed (default 0)")
     parser.add_argument("--split", choices=("train", "test"), default="train")
-    parser.add_argument("--scene", help="a VirtualHome scene graph JSON instead of a generated home")
+    parser.add_argument(
+        "--scene", help="a VirtualHome scene graph JSON instead of a generated home"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 

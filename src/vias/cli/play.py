@@ -12,11 +12,15 @@ from vias.home.planner import plan
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("play", help="play or watch an episode in the terminal")
-    parser.add_argument("--task", help=f"one of {', '.join(TASKS)} (default with --checkpoint: "
-                        "the task it was trained on)")
+    parser.add_argument(
+        "--task",
+        help=f"one of {', '.join(TASKS)} (default with --checkpoint: the task it was trained on)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="instance seed (default 0)")
     parser.add_argument("--split", choices=("train", "test"), default="test")
-    parser.add_argument("--scene", help="a VirtualHome scene graph JSON instead of a generated home")
+    parser.add_argument(
+        "--scene", help="a VirtualHome scene graph JSON instead of a generated home"
+    )
     parser.add_argument(
         "--policy",
         choices=("human", "planner"),
@@ -44,7 +48,7 @@ def run(args) -> int:
     if not args.task:
         raise UsageError("--task is required (or --checkpoint to watch a learned policy)")
     env = make_env(args)
-    observation, info = env.reset(options={"instance_seed": args.seed})
+    _, info = env.reset(options={"instance_seed": args.seed})
     print(f"Optimal length: {info['instance']['optimal_length']}, step limit {env.max_steps}")
     done = False
     while not done:
@@ -57,7 +61,7 @@ def run(args) -> int:
             action = _ask(env)
             if action is None:
                 return 0
-        observation, reward, terminated, truncated, info = env.step(action)
+        _, _, terminated, truncated, info = env.step(action)
         if info["program"]:
             print(f"  program: {info['program']}")
         if info["feedback"]:

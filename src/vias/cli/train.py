@@ -22,8 +22,11 @@ def register(subparsers) -> None:
         "the last checkpoint; a finished run does nothing.",
     )
     parser.add_argument("--out", required=True, help="run folder (created if missing)")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue the run in --out with the config saved there")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out with the config saved there",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_dataclass_arguments(parser, RunConfig)
     parser.set_defaults(func=run)
@@ -55,8 +58,10 @@ def run(args) -> int:
         raise UsageError(str(error)) from None
     final = result.metrics[-1] if result.metrics else {}
     if not args.quiet and final:
-        print(f"{args.out}: step {final['step']}, success rate {float(final['success_rate']):.2f}"
-              f", mean length {float(final['mean_length']):.1f}")
+        print(
+            f"{args.out}: step {final['step']}, success rate {float(final['success_rate']):.2f}"
+            f", mean length {float(final['mean_length']):.1f}"
+        )
     return 0
 
 
@@ -76,24 +81,32 @@ def play_checkpoint(args) -> int:
         print(f"note: the policy was trained on {config.task}; playing {args.task}")
     env = HouseholdEnv(args.task or config.task, split=args.split, scene=args.scene)
     tokenizer = Tokenizer.from_dict(saved["tokenizer"])
-    learner = TDQNLearner(config.agent, tokenizer.vocab_size, len(env.templates),
-                          len(env.object_vocabulary), env.template_arity)
+    learner = TDQNLearner(
+        config.agent,
+        tokenizer.vocab_size,
+        len(env.templates),
+        len(env.object_vocabulary),
+        env.template_arity,
+        goal_token=tokenizer.ids.get("obs"),
+    )
     learner.load_state_dict(saved["learner"])
     observation, info = env.reset(options={"instance_seed": args.seed})
-    print(f"Policy of {args.checkpoint} (step {saved['step']}), {env.task.title}, "
-          f"{args.split} instance {args.seed}; optimal length "
-          f"{info['instance']['optimal_length']}")
+    print(
+        f"Policy of {args.checkpoint} (step {saved['step']}), {env.task.title}, "
+        f"{args.split} instance {args.seed}; optimal length "
+        f"{info['instance']['optimal_length']}"
+    )
     print(observation)
     done = False
     while not done:
         q = learner.q_values([tokenizer.encode(observation)], [info["admissible_ids"]])[0]
         order = np.argsort(-q, kind="stable")
         chosen = int(order[0])
-        alternatives = ", ".join(f"{info['admissible'][k]} ({q[k]:.3f})"
-                                 for k in order[1:1 + args.top])
-        observation, reward, terminated, truncated, info = env.step(info["admissible"][chosen])
-        print(f"{info['steps']:3d}. {env.previous_action}  Q={q[chosen]:.3f}   "
-              f"{info['program']}")
+        alternatives = ", ".join(
+            f"{info['admissible'][k]} ({q[k]:.3f})" for k in order[1 : 1 + args.top]
+        )
+        observation, _, terminated, truncated, info = env.step(info["admissible"][chosen])
+        print(f"{info['steps']:3d}. {env.previous_action}  Q={q[chosen]:.3f}   {info['program']}")
         print(f"     next best: {alternatives}")
         done = terminated or truncated
     print("success" if info["success"] else "failed", f"after {info['steps']} steps")

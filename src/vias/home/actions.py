@@ -82,4 +82,6 @@ class ObjectVocabulary:
         try:
             return self.index[name]
         except KeyError:
-            raise KeyError(f"object name {name!r} is not in this environment's vocabulary") from None
+            raise KeyError(
+                f"object name {name!r} is not in this environment's vocabulary"
+            ) from None

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import string
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -47,7 +47,7 @@ def build_object_vocabulary(scene: SceneGraph | None = None) -> ObjectVocabulary
 class HouseholdEnv(gym.Env):
     """One of the three tasks on generated homes, or on a VirtualHome scene file."""
 
-    metadata = {"render_modes": ["ansi", "human"]}
+    metadata: ClassVar[dict] = {"render_modes": ["ansi", "human"], "render_fps": None}
 
     def __init__(
         self,
@@ -99,11 +99,10 @@ class HouseholdEnv(gym.Env):
         }
         self._vocab_id[NO_OBJECT] = 0
         self._id_cache: dict[Action, tuple[int, int, int]] = {}
-        self.max_steps = self.max_steps_override or default_step_limit(
-            self.instance.optimal_length
-        )
+        self.max_steps = self.max_steps_override or default_step_limit(self.instance.optimal_length)
         self._instance_info = {
-            **self.instance.describe(), "optimal_length": self.instance.optimal_length
+            **self.instance.describe(),
+            "optimal_length": self.instance.optimal_length,
         }
         self.state = self.instance.initial
         self.steps = 0
@@ -181,7 +180,9 @@ class HouseholdEnv(gym.Env):
         if ids is None:
             vocab_id = self._vocab_id
             ids = self._id_cache[action] = (
-                action.template, vocab_id[action.arg0], vocab_id[action.arg1]
+                action.template,
+                vocab_id[action.arg0],
+                vocab_id[action.arg1],
             )
         return ids
 
@@ -209,7 +210,7 @@ class HouseholdEnv(gym.Env):
             "invalid_action": invalid,
             "feedback": feedback,
             "goal": instance.goal_text,
-            "instance": self._instance_info,
+            "instance": dict(self._instance_info),
             "steps": self.steps,
             "max_steps": self.max_steps,
         }

@@ -102,6 +102,8 @@ class SceneGraph:
             text = path.read_text(encoding="utf-8")
         except FileNotFoundError:
             raise SceneFormatError(f"scene file not found: {path}") from None
+        except (OSError, UnicodeDecodeError) as error:
+            raise SceneFormatError(f"{path}: cannot read the scene file ({error})") from None
         try:
             data = json.loads(text)
         except json.JSONDecodeError as error:
@@ -182,4 +184,7 @@ def _parse_edge(raw: Any, where: str) -> Edge:
             f"{where}: unknown relation_type {raw['relation_type']!r} "
             f"(expected one of {', '.join(sorted(RELATIONS))})"
         )
-    return Edge(from_id=int(raw["from_id"]), relation_type=relation, to_id=int(raw["to_id"]))
+    for key in ("from_id", "to_id"):
+        if not isinstance(raw[key], int) or isinstance(raw[key], bool):
+            raise SceneFormatError(f"{where}: {key} must be an integer, got {raw[key]!r}")
+    return Edge(from_id=raw["from_id"], relation_type=relation, to_id=raw["to_id"])

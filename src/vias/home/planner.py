@@ -1,11 +1,12 @@
 """Optimal plans by breadth-first search over the task-relevant part of the state.
 
 The search expands only actions on the instance's relevant objects (goal objects, their
-holders, goal targets, remote controls, rooms), on the furniture the agent stands at and
-the goal objects' current holders, and, while the agent holds something the goal does not
-need, on that object and the furniture of the room (to put it down): an action on
-anything else never shortens a plan, so the search stays exact while its branching stays
-small. Tests check this against a search over every admissible action.
+holders, goal targets, remote controls, rooms), plus walking to, putting in and opening
+the goal objects' current holders and, while the agent holds something the goal does not
+need, putting that object down at the furniture it stands at or on one surface of the
+room: an action on anything else never shortens a plan, so the search stays exact while
+its branching stays small. Tests check this against a search over every admissible
+action, from initial and from mid-episode states.
 """
 
 from __future__ import annotations

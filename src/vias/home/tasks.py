@@ -2,9 +2,14 @@
 
 A task samples *instances*: goal predicates, the goal in words, an initial scene and the
 agent's start room, all from one seed. Splits are disjoint twice over: train and test
-instances come from different home seeds, and every combination of goal objects and
-their starting places belongs to exactly one split (by a stable hash of the combination),
-so test instances show unseen object/placement combinations in unseen homes.
+instances come from different home seeds, and every *combination* (the goal objects, where
+each starts, the task's other variations such as an unplugged tv, and the agent's start
+room, and which other props the home holds) belongs to exactly one split, by a stable
+hash of the combination. Test instances therefore show combinations never seen in
+training, in homes never seen in training. A single object-and-place pair (a plate in the
+kitchencabinet) does occur in both splits, within different combinations: an agent cannot
+know where an object hides behind closed doors unless it has met that place for that
+object before.
 
 On a loaded VirtualHome scene the task picks its objects among the scene's own
 instances; the interactive objects are then the task's objects, the furniture holding
@@ -102,6 +107,16 @@ class TaskInstance:
         }
 
 
+def _combination(parts: list[str], instance: TaskInstance) -> str:
+    """The combination an instance stands for: each goal object and where it starts, the
+    task's other variations, the room the agent starts in, and the other props of the home."""
+    world = instance.world
+    start = world.names[instance.initial.room]
+    goal_objects = {p.obj for p in instance.goal}
+    props = sorted(world.classes[m] for m in world.movables if m not in goal_objects)
+    return "|".join([*sorted(parts), f"start@{start}", "props@" + ",".join(props)])
+
+
 def _is_test_combination(key: str) -> bool:
     return zlib.crc32(key.encode()) % TEST_SHARE == 0
 
@@ -119,7 +134,9 @@ class Task:
     def __init__(self):
         self._cache: dict[tuple, tuple[SceneGraph | None, TaskInstance]] = {}
 
-    def sample(self, seed: int, split: str = "train", scene: SceneGraph | None = None) -> TaskInstance:
+    def sample(
+        self, seed: int, split: str = "train", scene: SceneGraph | None = None
+    ) -> TaskInstance:
         """The instance of this seed and split (cached: instances never change)."""
         key = (seed, split, id(scene))
         cached = self._cache.get(key)
@@ -138,15 +155,19 @@ class Task:
             raise TaskError(f"instance seed must be a non-negative integer, got {seed!r}")
         for attempt in range(MAX_ATTEMPTS):
             rng = _rng(self.name, split, seed, attempt)
-            built = self._sample_scene(rng, scene) if scene is not None else self._sample_home(
-                rng, home_seed=(seed * MAX_ATTEMPTS + attempt) * 2 + (split == "test")
+            built = (
+                self._sample_scene(rng, scene)
+                if scene is not None
+                else self._sample_home(
+                    rng, home_seed=(seed * MAX_ATTEMPTS + attempt) * 2 + (split == "test")
+                )
             )
             if built is None:
                 continue
             instance, combination = built
-            if scene is None or attempt < MAX_ATTEMPTS // 2:
-                if _is_test_combination(combination) != (split == "test"):
-                    continue
+            in_other_split = _is_test_combination(combination) != (split == "test")
+            if in_other_split and (scene is None or attempt < MAX_ATTEMPTS // 2):
+                continue
             length = instance.optimal_length
             if length is None:
                 continue
@@ -165,13 +186,22 @@ class Task:
     def _sample_scene(self, rng: random.Random, scene: SceneGraph):
         raise NotImplementedError
 
-    def _finish_home(self, rng, home: HomeBuilder, goal, goal_text, extra=frozenset(),
-                     start_weights=(1, 1, 1, 1)) -> TaskInstance:
+    def _finish_home(
+        self, rng, home: HomeBuilder, goal, goal_text, extra=frozenset(), start_weights=(1, 1, 1, 1)
+    ) -> TaskInstance:
         start = home.room_ids[rng.choices(ROOMS, weights=start_weights)[0]]
         home.add_character(start)
         world = World(home.build())
-        return TaskInstance(self.name, "", 0, world, world.initial_state(start), tuple(goal),
-                            goal_text, frozenset(extra))
+        return TaskInstance(
+            self.name,
+            "",
+            0,
+            world,
+            world.initial_state(start),
+            tuple(goal),
+            goal_text,
+            frozenset(extra),
+        )
 
 
 def _place(rng: random.Random, home: HomeBuilder, class_name: str, allowed: tuple[str, ...] | None):
@@ -209,9 +239,10 @@ class SetupTable(Task):
             objects.append(placed[0])
             keys.append(placed[1])
         goal = [Predicate("ON", obj, table) for obj in objects]
-        instance = self._finish_home(rng, home, goal, _put_goal(classes, "kitchentable"),
-                                     start_weights=(4, 1, 1, 1))
-        return instance, "|".join(sorted(keys))
+        instance = self._finish_home(
+            rng, home, goal, _put_goal(classes, "kitchentable"), start_weights=(4, 1, 1, 1)
+        )
+        return instance, _combination(keys, instance)
 
     def _sample_scene(self, rng, scene):
         return _scene_put_task(self, rng, scene, TABLEWARE, (1, 2), "kitchentable")
@@ -239,7 +270,7 @@ class PrepareFood(Task):
             keys.append(placed[1])
         goal = [Predicate("ON", obj, table) for obj in objects]
         instance = self._finish_home(rng, home, goal, _put_goal(classes, "kitchentable"))
-        return instance, "|".join(sorted(keys))
+        return instance, _combination(keys, instance)
 
     def _sample_scene(self, rng, scene):
         return _scene_put_task(self, rng, scene, FOOD + UTENSILS, (2, 3), "kitchentable")
@@ -262,9 +293,12 @@ class TurnOnTV(Task):
                 if rng.random() < 0.3:
                     home.set_states(node_id, add={"ON"}, remove={"OFF"})
         goal, text = _tv_goal(rng, tv, sofa, remote)
-        instance = self._finish_home(rng, home, goal, text, extra={remote},
-                                     start_weights=(1, 0, 1, 1))
-        return instance, f"{key}|{'unplugged' if unplugged else 'plugged'}|{len(goal)}"
+        instance = self._finish_home(
+            rng, home, goal, text, extra={remote}, start_weights=(1, 0, 1, 1)
+        )
+        return instance, _combination(
+            [key, "unplugged" if unplugged else "plugged", f"{len(goal)} goals"], instance
+        )
 
     def _sample_scene(self, rng, scene):
         tvs = scene.by_class("tv")
@@ -272,8 +306,11 @@ class TurnOnTV(Task):
             raise TaskError(f"{scene.source}: Turn on TV needs a tv and the scene has none")
         probe = World(scene, [n.id for n in scene.nodes.values() if not n.is_room])
         state = probe.initial_state()
-        sofas = {probe.room_of(state, s.id): s.id for s in scene.by_class("sofa")
-                 if s.id in probe.room_of_furniture}
+        sofas = {
+            probe.room_of(state, s.id): s.id
+            for s in scene.by_class("sofa")
+            if s.id in probe.room_of_furniture
+        }
         with_sofa = [tv for tv in tvs if probe.room_of_furniture.get(tv.id) in sofas]
         tv = rng.choice(with_sofa or tvs).id
         sofa = sofas.get(probe.room_of_furniture.get(tv), NO_OBJECT)
@@ -289,9 +326,10 @@ class TurnOnTV(Task):
 
 def _tv_goal(rng, tv, sofa, remote):
     if remote != NO_OBJECT and rng.random() < 0.5:
-        return ([Predicate("SWITCHED_ON", tv), Predicate("SITTING", sofa),
-                 Predicate("HOLDS", remote)],
-                "turn on the tv and sit on the sofa with the remotecontrol.")
+        return (
+            [Predicate("SWITCHED_ON", tv), Predicate("SITTING", sofa), Predicate("HOLDS", remote)],
+            "turn on the tv and sit on the sofa with the remotecontrol.",
+        )
     return [Predicate("SWITCHED_ON", tv), Predicate("SITTING", sofa)], (
         "turn on the tv and sit on the sofa."
     )
@@ -307,7 +345,8 @@ def _scene_put_task(task, rng, scene, classes, count_range, destination_class):
     destination = destinations[0].id
     state = probe.initial_state()
     candidates = [
-        node_id for node_id in probe.movables
+        node_id
+        for node_id in probe.movables
         if probe.classes[node_id] in classes
         and probe.location(state, node_id) != ("ON", destination)
     ]
@@ -319,10 +358,12 @@ def _scene_put_task(task, rng, scene, classes, count_range, destination_class):
     instance = _scene_instance(task, rng, scene, probe, goal, "", set())
     names = instance.world.names
     instance.goal_text = _put_goal([names[o] for o in objects], names[destination])
-    key = "|".join(sorted(
-        f"{probe.classes[o]}@{probe.classes.get(probe.location(state, o)[1], 'room')}"
-        for o in objects
-    ))
+    key = "|".join(
+        sorted(
+            f"{probe.classes[o]}@{probe.classes.get(probe.location(state, o)[1], 'room')}"
+            for o in objects
+        )
+    )
     return instance, key
 
 
@@ -342,16 +383,19 @@ def _scene_instance(task, rng, scene, probe: World, goal, text, extra) -> TaskIn
     interesting = ("CAN_OPEN", "HAS_SWITCH", "SURFACES", "CONTAINERS")
     for room in probe.rooms:
         pool = [
-            f for f in probe.furniture_in_room[room]
-            if f not in chosen and any(p in probe.properties[f] for p in interesting)
+            f
+            for f in probe.furniture_in_room[room]
+            if f not in chosen
+            and any(p in probe.properties[f] for p in interesting)
             and not is_scenery(scene.nodes[f])
         ]
         chosen.update(rng.sample(pool, k=min(SCENE_DISTRACTORS_PER_ROOM, len(pool))))
     world = World(scene, chosen)
     if any(p.obj not in world.properties for p in goal):
         raise SceneFormatError(f"{scene.source}: a goal object is not interactive")
-    return TaskInstance(task.name, "", 0, world, world.initial_state(), tuple(goal), text,
-                        frozenset(extra))
+    return TaskInstance(
+        task.name, "", 0, world, world.initial_state(), tuple(goal), text, frozenset(extra)
+    )
 
 
 TASKS: dict[str, Task] = {task.name: task for task in (SetupTable(), PrepareFood(), TurnOnTV())}

@@ -1,4 +1,5 @@
-"""Observation text, as in the paper: "Goal: ... Obs: You are in the kitchen. ... Previous action: ...".
+"""Observation text, as in the paper: "Goal: ... Obs: You are in the kitchen. ...
+Previous action: ...".
 
 The description names the agent's room, the furniture there with its open/closed and
 on/off states and what stands on or in it (nothing inside closed containers), loose
@@ -10,7 +11,6 @@ from __future__ import annotations
 
 from vias.home.actions import NO_OBJECT
 from vias.home.world import State, World
-
 
 UNCOUNTED = frozenset({"bananas", "cereal", "milk", "cheese", "salmon", "juice"})
 
@@ -51,8 +51,10 @@ def describe(world: World, state: State) -> str:
             text += f" ({', '.join(flags)})"
         held_here = [
             f"{join_words([article(names[i]) for i in items])} {where} it"
-            for where, items in (("on", contents.get((furniture, "ON"))),
-                                 ("in", contents.get((furniture, "INSIDE"))))
+            for where, items in (
+                ("on", contents.get((furniture, "ON"))),
+                ("in", contents.get((furniture, "INSIDE"))),
+            )
             if items
         ]
         if held_here:
@@ -71,10 +73,12 @@ def describe(world: World, state: State) -> str:
 
 
 # Every word the descriptions, goals and templates use, besides object and room names.
-TEXT_WORDS = (
-    "goal obs you are in the see a an some with on it and open closed off unplugged sit "
-    "close to hold nothing previous action none put turn sofa remotecontrol walk grab "
-    "switch plug stand up then"
+TEXT_WORDS = " ".join(
+    (
+        "goal obs you are in the see a an some with on it and open closed off unplugged sit",
+        "close to hold nothing previous action none put turn sofa remotecontrol walk grab",
+        "switch plug stand up then",
+    )
 ).split()
 
 

@@ -132,7 +132,9 @@ class World:
         self.initial_where = []
         for node_id in self.movables:
             relation, holder = placement[node_id]
-            if holder not in room_set and (holder not in chosen_set or holder in self.movable_index):
+            if holder not in room_set and (
+                holder not in chosen_set or holder in self.movable_index
+            ):
                 relation, holder = "INSIDE", _room_of(node_id, placement, room_set)
             self.initial_where.append((relation, holder))
         self.furniture_in_room: dict[int, tuple[int, ...]] = {
@@ -142,8 +144,7 @@ class World:
         self.names = display_names(graph.nodes[i] for i in (*self.rooms, *chosen))
         self.has = {
             prop: frozenset(i for i, props in self.properties.items() if prop in props)
-            for prop in ("SURFACES", "CONTAINERS", "CAN_OPEN", "HAS_SWITCH", "SITTABLE",
-                         "HAS_PLUG")
+            for prop in ("SURFACES", "CONTAINERS", "CAN_OPEN", "HAS_SWITCH", "SITTABLE", "HAS_PLUG")
         }
         self.remotes = frozenset(i for i in self.movables if self.classes[i] == REMOTE_CLASS)
         self.tvs = frozenset(i for i in self.furniture if self.classes[i] == TV_CLASS)
@@ -190,13 +191,15 @@ class World:
     def is_hidden(self, state: State, node_id: int) -> bool:
         """Inside a closed container."""
         relation, holder = state.where[self.movable_index[node_id]]
-        return relation == "INSIDE" and holder in self.has["CAN_OPEN"] and holder not in state.opened
+        return (
+            relation == "INSIDE" and holder in self.has["CAN_OPEN"] and holder not in state.opened
+        )
 
     def anchor_of(self, state: State, node_id: int) -> int:
         """Where the agent stands after walking to this object."""
         if node_id in self.room_of_furniture:
             return node_id
-        relation, holder = state.where[self.movable_index[node_id]]
+        _, holder = state.where[self.movable_index[node_id]]
         return self.anchor_of_place(node_id, holder)
 
     def anchor_of_place(self, node_id: int, holder: int) -> int:
@@ -212,7 +215,11 @@ class World:
             room = holder if holder in rooms else self.room_of_furniture[holder]
             if room != state.room:
                 continue
-            if relation == "INSIDE" and holder in self.has["CAN_OPEN"] and holder not in state.opened:
+            if (
+                relation == "INSIDE"
+                and holder in self.has["CAN_OPEN"]
+                and holder not in state.opened
+            ):
                 continue
             visible.append(node_id)
         return visible
@@ -333,8 +340,12 @@ class World:
                 states -= {"PLUGGED_IN", "PLUGGED_OUT"}
                 states.add("PLUGGED_OUT" if node_id in state.unplugged else "PLUGGED_IN")
             nodes[node_id] = Node(
-                node.id, node.class_name, node.category, node.properties,
-                frozenset(states), dict(node.extra),
+                node.id,
+                node.class_name,
+                node.category,
+                node.properties,
+                frozenset(states),
+                dict(node.extra),
             )
         moved = set(self.movables)
         character = self.graph.character()
@@ -421,7 +432,7 @@ def _initial_placement(graph: SceneGraph, rooms: set[int]) -> dict[int, tuple[st
                         break
         placement[node_id] = holder or ("INSIDE", room_of[node_id])
     # a holder must itself be in the holder's room, or the object lies in its own room
-    for node_id, (relation, holder) in list(placement.items()):
+    for node_id, (_, holder) in list(placement.items()):
         if holder not in rooms and room_of.get(holder) != room_of[node_id]:
             placement[node_id] = ("INSIDE", room_of[node_id])
     return placement

@@ -38,20 +38,39 @@ def critic_query(env: HouseholdEnv, observation: str) -> CriticQuery:
     )
 
 
-def collect_random(env: HouseholdEnv, count: int, rng: np.random.Generator) -> list[Sample]:
-    """Distinct observations met by a uniformly random agent on the env's split."""
+def collect(
+    env: HouseholdEnv,
+    count: int,
+    rng: np.random.Generator,
+    critic=None,
+    epsilon: float = 1.0,
+) -> tuple[list[Sample], list[np.ndarray] | None]:
+    """Distinct observations met by an agent on the env's split, before any training.
+
+    Without a critic the agent is uniformly random. With one it is epsilon-greedy on the
+    critic's values: the answers are needed for D_init anyway, and following them part of
+    the time reaches the states near the goal that a random agent rarely sees. Returns the
+    samples and, with a critic, its values for each.
+    """
     samples: dict[str, Sample] = {}
+    values: dict[str, np.ndarray] = {}
     observation, info = env.reset(seed=int(rng.integers(2**31 - 1)))
     budget = 50 * count
     while len(samples) < count and budget > 0:
         budget -= 1
         if observation not in samples:
             samples[observation] = Sample(critic_query(env, observation), env.admissible_ids)
+            if critic is not None:
+                values[observation] = critic.score([samples[observation].query])[0]
         action = int(rng.integers(len(info["admissible"])))
+        if critic is not None and rng.random() >= epsilon:
+            action = int(np.argmax(np.nan_to_num(values[observation], nan=-1.0)))
         observation, _, terminated, truncated, info = env.step(info["admissible"][action])
         if terminated or truncated:
             observation, info = env.reset()
-    return list(samples.values())
+    if critic is None:
+        return list(samples.values()), None
+    return list(samples.values()), [values[o] for o in samples]
 
 
 def collect_demos(env: HouseholdEnv, path: str | Path, count: int) -> list[Sample]:
@@ -70,7 +89,7 @@ def collect_demos(env: HouseholdEnv, path: str | Path, count: int) -> list[Sampl
             seed, actions = int(demo["instance_seed"]), list(demo["actions"])
         except (ValueError, KeyError, TypeError):
             raise ValueError(
-                f"{path}:{number}: expected {{\"instance_seed\": N, \"actions\": [...]}}"
+                f'{path}:{number}: expected {{"instance_seed": N, "actions": [...]}}'
             ) from None
         observation, info = env.reset(options={"instance_seed": seed})
         for action in actions:
@@ -101,8 +120,9 @@ def pretrain(
     for sample, f in zip(samples, values, strict=True):
         known = ~np.isnan(f)
         if known.any():
-            rows.append((tokenizer.encode(sample.query.observation),
-                         sample.admissible_ids[known], f[known]))
+            rows.append(
+                (tokenizer.encode(sample.query.observation), sample.admissible_ids[known], f[known])
+            )
     if not rows:
         raise RuntimeError("VIS: the critic answered none of the pre-training queries")
 
@@ -124,5 +144,9 @@ def pretrain(
         if on_update is not None:
             on_update(update, loss)
     learner.sync_target()
-    return {"vis_pairs": float(sum(len(r[1]) for r in rows)), "vis_loss_first": first,
-            "vis_loss_last": last, "vis_observations": float(len(rows))}
+    return {
+        "vis_pairs": float(sum(len(r[1]) for r in rows)),
+        "vis_loss_first": first,
+        "vis_loss_last": last,
+        "vis_observations": float(len(rows)),
+    }

@@ -27,7 +27,8 @@ def _help(text: str, **kwargs) -> Any:
 class ShapingConfig:
     query_every: int | None = _help(
         "environment steps between critic queries during training; default: derived from "
-        "the instance's optimal plan length (query_fraction x length)", default=None
+        "the instance's optimal plan length (query_fraction x length)",
+        default=None,
     )
     query_fraction: float = _help(
         "query interval as a fraction of the optimal plan length (8 steps -> every 4)",
@@ -37,11 +38,17 @@ class ShapingConfig:
     vis_observations: int = _help(
         "VIS: observations collected by a random agent before training", default=400
     )
+    vis_epsilon: float = _help(
+        "VIS: the collecting agent acts at random with this probability, else greedily on "
+        "the critic's values (1: a purely random agent)",
+        default=0.5,
+    )
     vis_updates: int = _help("VIS: pre-training updates on the collected pairs", default=600)
     vis_batch: int = _help("VIS: observations per pre-training update", default=32)
     demos: str | None = _help(
         "VIS: a JSONL file of demonstration transcripts to collect observations from "
-        "instead of a random agent", default=None
+        "instead of a random agent",
+        default=None,
     )
 
     def validate(self) -> None:
@@ -52,6 +59,8 @@ class ShapingConfig:
         for name in ("vis_observations", "vis_updates", "vis_batch"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 0.0 <= self.vis_epsilon <= 1.0:
+            raise ValueError(f"vis_epsilon must be in [0, 1], got {self.vis_epsilon}")
         if self.demos is not None and not Path(self.demos).is_file():
             raise ValueError(f"demos file not found: {self.demos}")
 
@@ -69,8 +78,9 @@ class RunConfig:
     eval_every: int = _help("environment steps between evaluations", default=1_000)
     eval_episodes: int = _help("greedy episodes per evaluation (held-out instances)", default=10)
     checkpoint_every: int = _help("environment steps between checkpoints", default=2_000)
-    scene: str | None = _help("a VirtualHome scene graph JSON instead of generated homes",
-                              default=None)
+    scene: str | None = _help(
+        "a VirtualHome scene graph JSON instead of generated homes", default=None
+    )
     max_episode_steps: int | None = _help(
         "step limit of an episode; default max(20, 4 x optimal length)", default=None
     )

@@ -34,7 +34,7 @@ def evaluate(env: HouseholdEnv, choose: Chooser, episodes: int, gamma: float) ->
         done = False
         while not done:
             action = info["admissible"][choose(observation, info)]
-            observation, reward, terminated, truncated, info = env.step(action)
+            observation, _, terminated, truncated, info = env.step(action)
             done = terminated or truncated
         successes.append(float(info["success"]))
         returns.append(gamma ** (info["steps"] - 1) if info["success"] else 0.0)

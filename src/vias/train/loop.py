@@ -24,7 +24,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
 from vias.agent import TDQNLearner, Tokenizer, Transition, make_policy, make_replay, torch_setup
@@ -34,7 +33,7 @@ from vias.home.env import HouseholdEnv
 from vias.methods import get_method
 from vias.methods.rs import shaped_reward
 from vias.methods.vas import query_interval
-from vias.methods.vis import collect_demos, collect_random, critic_query, pretrain
+from vias.methods.vis import collect, collect_demos, critic_query, pretrain
 from vias.train import checkpoint as ckpt
 from vias.train.config import RunConfig
 from vias.train.evaluate import evaluate
@@ -53,8 +52,7 @@ class RunResult:
 
 
 class Trainer:
-    def __init__(self, config: RunConfig, out: str | Path, *, quiet: bool = False,
-                 critic=None):
+    def __init__(self, config: RunConfig, out: str | Path, *, quiet: bool = False, critic=None):
         config.validate()
         self.config = config
         self.method = get_method(config.method)
@@ -72,6 +70,7 @@ class Trainer:
             n_objects=len(self.env.object_vocabulary),
             template_arity=self.env.template_arity,
             seed=config.seed,
+            goal_token=self.tokenizer.ids.get("obs"),
         )
         self.replay = make_replay(agent)
         self.policy = make_policy(agent, seed=config.seed)
@@ -122,11 +121,17 @@ class Trainer:
         finally:
             self.writer.close()
         critic_stats = self._critic_stats()
-        folder.write_json(folder.result_path, {
-            "steps": self.step, "episodes": self.episodes, "final": self.rows[-1],
-            "critic": critic_stats, "vis": self.vis_summary,
-            "wall_time": time.perf_counter() - self.started,
-        })
+        folder.write_json(
+            folder.result_path,
+            {
+                "steps": self.step,
+                "episodes": self.episodes,
+                "final": self.rows[-1],
+                "critic": critic_stats,
+                "vis": self.vis_summary,
+                "wall_time": time.perf_counter() - self.started,
+            },
+        )
         return RunResult(folder.path, True, resumed_from, self.rows, critic_stats)
 
     def _initialize(self) -> None:
@@ -141,8 +146,14 @@ class Trainer:
     def _train(self) -> None:
         config = self.config
         total = config.steps if self.method.learns else 0
-        with tqdm(total=total, initial=self.step, disable=self.quiet, unit="step",
-                  dynamic_ncols=True, desc=f"{config.method} {config.task}") as progress:
+        with tqdm(
+            total=total,
+            initial=self.step,
+            disable=self.quiet,
+            unit="step",
+            dynamic_ncols=True,
+            desc=f"{config.method} {config.task}",
+        ) as progress:
             self.progress = progress
             while self.step < total:
                 self._env_step()
@@ -159,8 +170,9 @@ class Trainer:
     def _begin_episode(self) -> None:
         self.episode_step = 0
         optimal = self.info["instance"]["optimal_length"]
-        self.query_every = query_interval(optimal, self.config.shaping.query_every,
-                                          self.config.shaping.query_fraction)
+        self.query_every = query_interval(
+            optimal, self.config.shaping.query_every, self.config.shaping.query_fraction
+        )
 
     def _env_step(self) -> None:
         env, agent = self.env, self.config.agent
@@ -181,24 +193,29 @@ class Trainer:
             if self.method.vas:
                 f = float(values[chosen])  # NaN when the critic failed: VAS skips it
             if self.method.rs:
-                rating = (rating_from_values(values, chosen) if self.critic.rates_by_scores
-                          else self.critic.rate(query, query.actions[chosen]))
+                rating = (
+                    rating_from_values(values, chosen)
+                    if self.critic.rates_by_scores
+                    else self.critic.rate(query, query.actions[chosen])
+                )
 
         next_observation, reward, terminated, truncated, next_info = env.step(
             info["admissible"][chosen]
         )
         if self.method.rs:
             reward = shaped_reward(reward, rating, self.config.shaping.rs_eta)
-        self.replay.add(Transition(
-            obs=tokens,
-            action=tuple(admissible[chosen]),
-            reward=reward,
-            next_obs=self.tokenizer.encode(next_observation),
-            terminated=terminated,
-            next_admissible=next_info["admissible_ids"],
-            f=f,
-            admissible=admissible,
-        ))
+        self.replay.add(
+            Transition(
+                obs=tokens,
+                action=tuple(admissible[chosen]),
+                reward=reward,
+                next_obs=self.tokenizer.encode(next_observation),
+                terminated=terminated,
+                next_admissible=next_info["admissible_ids"],
+                f=f,
+                admissible=admissible,
+            )
+        )
         self.episode_step += 1
         if terminated or truncated:
             self.episodes += 1
@@ -212,8 +229,11 @@ class Trainer:
     # -- learning --------------------------------------------------------------------------
     def _should_learn(self) -> bool:
         agent = self.config.agent
-        return (self.step >= agent.learning_starts and self.step % agent.update_every == 0
-                and len(self.replay) >= agent.batch_size)
+        return (
+            self.step >= agent.learning_starts
+            and self.step % agent.update_every == 0
+            and len(self.replay) >= agent.batch_size
+        )
 
     def _learn(self) -> None:
         batch = self.replay.sample(self.config.agent.batch_size, self.replay_rng)
@@ -223,19 +243,31 @@ class Trainer:
 
     def _pretrain_vis(self) -> None:
         shaping = self.config.shaping
-        collector = HouseholdEnv(self.config.task, "train", self.config.scene,
-                                 self.config.max_episode_steps)
+        collector = HouseholdEnv(
+            self.config.task, "train", self.config.scene, self.config.max_episode_steps
+        )
         if shaping.demos:
             samples = collect_demos(collector, shaping.demos, shaping.vis_observations)
+            self._say(f"VIS: asking the critic about {len(samples)} observations")
+            values = self.critic.score([s.query for s in samples])
         else:
-            samples = collect_random(collector, shaping.vis_observations, self.vis_rng)
-        self._say(f"VIS: asking the critic about {len(samples)} observations")
-        values = self.critic.score([s.query for s in samples])
-        self.vis_summary = pretrain(self.learner, self.tokenizer, samples, values,
-                                    shaping.vis_updates, shaping.vis_batch, self.vis_rng)
-        self._say(f"VIS: pre-trained on {int(self.vis_summary['vis_pairs'])} pairs, loss "
-                  f"{self.vis_summary['vis_loss_first']:.4f} -> "
-                  f"{self.vis_summary['vis_loss_last']:.4f}")
+            samples, values = collect(
+                collector, shaping.vis_observations, self.vis_rng, self.critic, shaping.vis_epsilon
+            )
+        self.vis_summary = pretrain(
+            self.learner,
+            self.tokenizer,
+            samples,
+            values,
+            shaping.vis_updates,
+            shaping.vis_batch,
+            self.vis_rng,
+        )
+        self._say(
+            f"VIS: pre-trained on {int(self.vis_summary['vis_pairs'])} pairs, loss "
+            f"{self.vis_summary['vis_loss_first']:.4f} -> "
+            f"{self.vis_summary['vis_loss_last']:.4f}"
+        )
 
     # -- evaluation ------------------------------------------------------------------------
     def _greedy_choice(self, observation: str, info: dict) -> int:
@@ -246,8 +278,9 @@ class Trainer:
         return self.greedy.select(self.learner.q_values([tokens], [info["admissible_ids"]])[0])
 
     def _evaluate(self) -> None:
-        result = evaluate(self.eval_env, self._greedy_choice, self.config.eval_episodes,
-                          self.config.agent.gamma)
+        result = evaluate(
+            self.eval_env, self._greedy_choice, self.config.eval_episodes, self.config.agent.gamma
+        )
         row: dict[str, Any] = {
             "step": self.step,
             "success_rate": result.success_rate,
@@ -257,8 +290,9 @@ class Trainer:
             "optimal_length": result.optimal_length,
             "wall_time": time.perf_counter() - self.started,
             "train_episodes": self.episodes,
-            "train_success_rate": (float(np.mean(self.recent_successes))
-                                   if self.recent_successes else None),
+            "train_success_rate": (
+                float(np.mean(self.recent_successes)) if self.recent_successes else None
+            ),
         }
         for name in ("loss", "td_loss", "vas_loss", "mean_q"):
             values = [s[name] for s in self.train_stats]
@@ -266,16 +300,24 @@ class Trainer:
         self.train_stats = []
         critic = self._critic_stats()
         if critic is not None:
-            row.update(critic_queries=critic["queries"], critic_hits=critic["hits"],
-                       critic_failures=critic["failures"],
-                       critic_tokens=critic["prompt_tokens"] + critic["completion_tokens"],
-                       critic_cost_usd=critic["cost_usd"])
+            row.update(
+                critic_queries=critic["queries"],
+                critic_hits=critic["hits"],
+                critic_failures=critic["failures"],
+                critic_tokens=critic["prompt_tokens"] + critic["completion_tokens"],
+                critic_cost_usd=critic["cost_usd"],
+            )
         self.rows.append(row)
         self.folder.write_metrics(self.rows)
         for name in ("success_rate", "mean_return", "mean_length", "loss", "mean_q"):
             if row.get(name) is not None:
-                self.writer.add_scalar(f"eval/{name}" if name.startswith(("succ", "mean_r",
-                                       "mean_l")) else f"train/{name}", row[name], self.step)
+                self.writer.add_scalar(
+                    f"eval/{name}"
+                    if name.startswith(("succ", "mean_r", "mean_l"))
+                    else f"train/{name}",
+                    row[name],
+                    self.step,
+                )
         progress = getattr(self, "progress", None)
         if progress is not None:
             progress.set_postfix(success=f"{result.success_rate:.2f}", refresh=False)
@@ -290,8 +332,9 @@ class Trainer:
         for name, value in self.critic_stats_before.items():
             if isinstance(value, int | float) and name in stats and name != "ms_per_query":
                 stats[name] += value
-        stats["ms_per_query"] = (1000.0 * stats["seconds"] / stats["queries"]
-                                 if stats["queries"] else None)
+        stats["ms_per_query"] = (
+            1000.0 * stats["seconds"] / stats["queries"] if stats["queries"] else None
+        )
         return stats
 
     # -- checkpoints -----------------------------------------------------------------------

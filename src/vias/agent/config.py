@@ -1,0 +1,150 @@
+"""AgentConfig: the one source of the agent's defaults, validated on construction."""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+REPLAY_KINDS = ("prioritized", "uniform", "reward_split")
+POLICIES = ("softmax", "epsilon_greedy", "greedy")
+BETA_SCHEDULES = ("constant", "adaptive")
+CRITIC_FITS = ("action", "heads")
+HEAD_KINDS = ("conditioned", "independent")
+
+
+@dataclass
+class AgentConfig:
+    # --- TD learning ---
+    gamma: float = 0.9  # discount factor, in [0, 1]
+    lr: float = 1e-3  # Adam learning rate (alpha of Eq. 4), > 0
+    batch_size: int = 64  # transitions per update, >= 1
+    update_every: int = 1  # environment steps per learner update, >= 1
+    learning_starts: int = 500  # environment steps before the first update, >= 0
+    target_sync_every: int = 500  # C: learner updates between target-network copies, >= 1
+    grad_clip_norm: float = 5.0  # max global L2 norm of the gradient, > 0 (inf: no clipping)
+    huber_delta: float = 1.0  # Huber loss: quadratic below this |TD|, linear above, > 0
+    # --- VIS / VAS (Eq. 3; Eq. 4 as a loss) and TDQN's validity loss ---
+    vas_lambda: float = 1.0  # lambda = beta / alpha of Eq. 4, weight of the (f - Q)^2 term, >= 0
+    beta_schedule: str = "constant"  # "constant" lambda, or "adaptive" (see losses.vas_weights)
+    adaptive_tolerance: float = 0.25  # adaptive schedule: |f - y| at which the weight is 1/e, > 0
+    critic_fit: str = "action"  # VIS/VAS fit f to "action" Q(o,a) (head mean) or to each of "heads"
+    validity_loss_weight: float = 0.0  # TDQN's BCE on admissible templates/objects, >= 0
+    # --- action selection ---
+    policy: str = "softmax"  # "softmax" (paper), "epsilon_greedy" or "greedy"
+    temperature: float = 1.0  # softmax temperature, >= 0 (0: greedy)
+    epsilon_start: float = 1.0  # epsilon-greedy: epsilon at step 0, in [0, 1]
+    epsilon_end: float = 0.05  # epsilon-greedy: final epsilon, in [0, 1]
+    epsilon_decay_steps: int = 10_000  # epsilon-greedy: steps of linear decay, >= 1
+    # --- network ---
+    heads: str = "conditioned"  # argument heads see the template, or TDQN's "independent" ones
+    goal_encoder: bool = True  # a second GRU over the goal sentence (needs the "obs" marker)
+    embedding_dim: int = 64  # word embedding size, >= 1
+    hidden_size: int = 128  # GRU and MLP width, >= 1
+    max_tokens: int = 128  # observation tokens kept (the rest is cut), >= 1
+    # --- replay ---
+    replay: str = "prioritized"  # "prioritized" (paper), "uniform" or "reward_split" (TDQN)
+    buffer_size: int = 50_000  # transitions kept, >= 1
+    per_alpha: float = 0.6  # PER: priority exponent, in [0, 1]
+    per_beta_start: float = 0.4  # PER: initial importance-weight exponent, in [0, 1]
+    per_beta_steps: int = 20_000  # PER: updates over which beta rises linearly to 1, >= 1
+    per_eps: float = 1e-6  # PER: added to |TD| so no priority is 0, > 0
+    positive_fraction: float = 0.5  # reward_split: share of a batch from r > 0 transitions, [0, 1]
+    # --- runtime ---
+    num_threads: int = 1  # torch CPU threads set by the learner, >= 0 (0: leave torch's)
+    target_cache_size: int = 4096  # distinct o' whose target heads are reused until a sync, >= 0
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first field outside its range."""
+        c = self
+        _in(c, "gamma", 0.0, 1.0)
+        _pos(c, "lr")
+        _int_min(c, "batch_size", 1)
+        _int_min(c, "update_every", 1)
+        _int_min(c, "learning_starts", 0)
+        _int_min(c, "target_sync_every", 1)
+        _pos(c, "grad_clip_norm", allow_inf=True)
+        _pos(c, "huber_delta")
+        _min(c, "vas_lambda", 0.0)
+        _min(c, "validity_loss_weight", 0.0)
+        _choice(c, "beta_schedule", BETA_SCHEDULES)
+        _pos(c, "adaptive_tolerance")
+        _choice(c, "critic_fit", CRITIC_FITS)
+        _choice(c, "heads", HEAD_KINDS)
+        if c.validity_loss_weight > 0 and c.heads != "independent":
+            _fail("validity_loss_weight", c.validity_loss_weight,
+                  "0 unless heads = 'independent' (TDQN's validity loss scores objects "
+                  "without a template)")
+        _choice(c, "policy", POLICIES)
+        _min(c, "temperature", 0.0)
+        _in(c, "epsilon_start", 0.0, 1.0)
+        _in(c, "epsilon_end", 0.0, 1.0)
+        _int_min(c, "epsilon_decay_steps", 1)
+        _int_min(c, "embedding_dim", 1)
+        _int_min(c, "hidden_size", 1)
+        _int_min(c, "max_tokens", 1)
+        _choice(c, "replay", REPLAY_KINDS)
+        _int_min(c, "buffer_size", 1)
+        _in(c, "per_alpha", 0.0, 1.0)
+        _in(c, "per_beta_start", 0.0, 1.0)
+        _int_min(c, "per_beta_steps", 1)
+        _pos(c, "per_eps")
+        _in(c, "positive_fraction", 0.0, 1.0)
+        _int_min(c, "num_threads", 0)
+        _int_min(c, "target_cache_size", 0)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> AgentConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"AgentConfig: unknown field(s) {unknown}; known: {sorted(known)}")
+        return cls(**d)
+
+
+def _fail(name: str, value: Any, allowed: str) -> None:
+    raise ValueError(f"AgentConfig.{name} = {value!r} is invalid: must be {allowed}")
+
+
+def _number(c: AgentConfig, name: str) -> float:
+    v = getattr(c, name)
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v):
+        _fail(name, v, "a number")
+    return v
+
+
+def _in(c: AgentConfig, name: str, lo: float, hi: float) -> None:
+    v = _number(c, name)
+    if not lo <= v <= hi:
+        _fail(name, v, f"in [{lo:g}, {hi:g}]")
+
+
+def _min(c: AgentConfig, name: str, lo: float) -> None:
+    v = _number(c, name)
+    if not (lo <= v < math.inf):
+        _fail(name, v, f">= {lo:g} and finite")
+
+
+def _pos(c: AgentConfig, name: str, allow_inf: bool = False) -> None:
+    v = _number(c, name)
+    if not (v > 0 and (allow_inf or v < math.inf)):
+        _fail(name, v, "> 0" + ("" if allow_inf else " and finite"))
+
+
+def _int_min(c: AgentConfig, name: str, lo: int) -> None:
+    v = getattr(c, name)
+    if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < lo:
+        _fail(name, v, f"an integer >= {lo}")
+
+
+def _choice(c: AgentConfig, name: str, allowed: tuple[str, ...]) -> None:
+    v = getattr(c, name)
+    if v not in allowed:
+        _fail(name, v, "one of " + ", ".join(repr(a) for a in allowed))

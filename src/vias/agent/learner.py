@@ -1,0 +1,231 @@
+"""TDQNLearner: online and target networks, Adam, and the TDQN + VIAS updates.
+
+    update(batch):   Huber TD per head (Eq. 5 target, max over admissible a' only)
+                     + vas_lambda * (f - Q)^2 / 2 where f is known (Eq. 4 as a loss)
+                     + validity_loss_weight * TDQN's validity BCE (optional),
+                     importance-weighted; gradient-norm clipping; target copy every C updates.
+    pretrain_step:   VIS, Eq. 3: (f - Q(o, a))^2 on every head the action uses.
+
+See ``vias.agent.losses`` for the exact terms.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+from vias.agent import losses
+from vias.agent.config import AgentConfig
+from vias.agent.network import Heads, TDQNNetwork, arity_tensor, head_values
+from vias.agent.policy import score_actions
+from vias.agent.replay.base import Batch, dedup_sequences
+from vias.agent.runtime import torch_setup
+from vias.agent.tokenizer import pad_sequences
+
+
+class TDQNLearner:
+    def __init__(
+        self,
+        config: AgentConfig,
+        vocab_size: int,
+        n_templates: int,
+        n_objects: int,
+        template_arity: Sequence[int],
+        seed: int = 0,
+        goal_token: int | None = None,
+    ):
+        if len(template_arity) != n_templates:
+            raise ValueError(
+                f"template_arity has {len(template_arity)} entries, n_templates={n_templates}"
+            )
+        self.config = config
+        if config.num_threads:
+            torch_setup(config.num_threads)
+        self.arity = arity_tensor(template_arity)
+        with torch.random.fork_rng(devices=[]):  # reproducible init, global RNG untouched
+            torch.manual_seed(seed)
+            self.online = TDQNNetwork(
+                vocab_size,
+                n_templates,
+                n_objects,
+                config.embedding_dim,
+                config.hidden_size,
+                heads=config.heads,
+                goal_token=goal_token if config.goal_encoder else None,
+            )
+        self.target = copy.deepcopy(self.online).requires_grad_(False)
+        self.optimizer = _adam(self.online.parameters(), config.lr)
+        self.n_updates = 0
+        self.n_pretrain_steps = 0
+        # target-network heads of distinct o' (key: token bytes), valid until the next sync
+        self._target_cache: dict[bytes, torch.Tensor] = {}
+
+    # ------------------------------------------------------------------ acting
+    def q_values(
+        self, obs_tokens: Sequence[np.ndarray], admissible: Sequence[np.ndarray]
+    ) -> list[np.ndarray]:
+        """Q(o, a) of the admissible actions of each state (online network)."""
+        return score_actions(self.online, obs_tokens, admissible, self.arity)
+
+    # ---------------------------------------------------------------- learning
+    def update(self, batch: Batch) -> dict[str, Any]:
+        """One gradient step on a replay batch.
+
+        Returns floats, all from before the step: ``loss`` (the minimised total), ``td_loss``
+        (mean per-head Huber term), ``vas_loss`` (mean (f - Q)^2 / 2 over the transitions with
+        a known f, before lambda), ``vas_fraction`` (share of those), ``validity_loss``,
+        ``mean_q`` (mean Q(o, a)), ``mean_abs_td``, ``grad_norm`` (before clipping); and
+        ``td_errors``, a numpy array [B] of |y - Q(o, a)| of the full action, for
+        ``buffer.update_priorities(batch.indices, stats.pop("td_errors"))``.
+        """
+        cfg = self.config
+        heads = self.online(batch.obs_tokens, batch.obs_lengths)
+        head_q, mask = head_values(heads, batch.obs_index, batch.actions, self.arity)
+        q = head_q.sum(1) / mask.sum(1)  # Q(o,a) = (Q_u + Q_x + Q_y) / k
+        with torch.no_grad():
+            next_heads = self._target_heads(batch)
+            y = losses.td_targets(
+                next_heads,
+                batch.next_index[batch.next_row],
+                batch.next_row,
+                batch.next_actions,
+                self.arity,
+                batch.rewards,
+                batch.terminated,
+                cfg.gamma,
+            )
+        td = losses.td_loss(head_q, mask, y, cfg.huber_delta)
+        vas, known = losses.vas_loss(head_q, mask, batch.f, cfg.critic_fit)
+        weights = losses.vas_weights(batch.f, y, cfg.vas_lambda, cfg.beta_schedule,
+                                     cfg.adaptive_tolerance)
+        per_sample = td + weights * vas  # Eq. 4 as a loss
+        loss = (batch.weights * per_sample).mean()
+        validity = torch.zeros(())
+        if cfg.validity_loss_weight > 0 and len(batch.adm_row):
+            validity = losses.validity_loss(
+                heads, batch.obs_index, batch.adm_row, batch.adm_actions, self.arity, len(batch)
+            )
+            loss = loss + cfg.validity_loss_weight * validity
+        grad_norm = self._step(loss)
+        self.n_updates += 1
+        if self.n_updates % cfg.target_sync_every == 0:
+            self.sync_target()
+        with torch.no_grad():
+            abs_td = (y - q).abs()
+            n_known = known.sum()
+            stats = torch.stack(
+                [
+                    loss,
+                    td.mean(),
+                    vas.sum() / n_known.clamp(min=1),
+                    validity,
+                    q.mean(),
+                    abs_td.mean(),
+                    grad_norm,
+                    n_known / len(batch),
+                ]
+            ).tolist()
+        names = (
+            "loss",
+            "td_loss",
+            "vas_loss",
+            "validity_loss",
+            "mean_q",
+            "mean_abs_td",
+            "grad_norm",
+            "vas_fraction",
+        )
+        out: dict[str, Any] = dict(zip(names, stats, strict=True))
+        out["td_errors"] = abs_td.numpy()
+        return out
+
+    def pretrain_step(
+        self, obs: Sequence[np.ndarray], actions: np.ndarray, f: np.ndarray
+    ) -> dict[str, float]:
+        """One VIS step (Eq. 3) on (o, a, f) triples: minimise (f - Q_h(o, a))^2 on every head
+        the action uses. Call ``sync_target()`` after pre-training."""
+        actions_t = torch.as_tensor(np.asarray(actions, dtype=np.int64)).reshape(-1, 3)
+        f_t = torch.as_tensor(np.asarray(f, dtype=np.float32))
+        if len(obs) != len(actions_t) or len(f_t) != len(actions_t):
+            raise ValueError("pretrain_step: obs, actions and f must have the same length")
+        if bool(torch.isnan(f_t).any()):
+            raise ValueError("pretrain_step: f has NaN (pre-train only on answered pairs)")
+        # the same observation usually comes with many actions: encode each distinct one once
+        unique, index, _ = dedup_sequences([np.asarray(o, dtype=np.int64) for o in obs])
+        heads = self.online(*pad_sequences(unique))
+        head_q, mask = head_values(heads, torch.from_numpy(index), actions_t, self.arity)
+        loss = losses.vis_loss(head_q, mask, f_t, self.config.critic_fit).mean()  # Eq. 3
+        grad_norm = self._step(loss)
+        self.n_pretrain_steps += 1
+        return {"vis_loss": float(loss.detach()), "grad_norm": float(grad_norm)}
+
+    def sync_target(self) -> None:
+        """Copy the online network into the target network."""
+        self.target.load_state_dict(self.online.state_dict())
+        self._target_cache.clear()
+
+    def _step(self, loss: torch.Tensor) -> torch.Tensor:
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(
+            self.online.parameters(), self.config.grad_clip_norm
+        )
+        self.optimizer.step()
+        return grad_norm.detach()
+
+    def _target_heads(self, batch: Batch) -> Heads:
+        """Target-network heads of the batch's distinct o' (cached by token bytes if enabled)."""
+        size = self.config.target_cache_size
+        if size <= 0:
+            return self.target(batch.next_tokens, batch.next_lengths)
+        cache = self._target_cache
+        missing = [j for j, key in enumerate(batch.next_keys) if key not in cache]
+        if missing:
+            if len(cache) + len(missing) > size:
+                cache.clear()
+                missing = list(range(len(batch.next_keys)))
+            rows = torch.tensor(missing)
+            lengths = batch.next_lengths[rows]
+            fresh = self.target(batch.next_tokens[rows, : int(lengths.max())], lengths)
+            flat = torch.cat(fresh[:3], 1)
+            for j, row in zip(missing, flat, strict=True):
+                cache[batch.next_keys[j]] = row
+        return self.target.heads_from_rows(torch.stack([cache[key] for key in batch.next_keys]))
+
+    # ------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict[str, Any]:
+        cache_keys = list(self._target_cache)
+        return {
+            "config": self.config.to_dict(),
+            "online": self.online.state_dict(),
+            "target": self.target.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "n_updates": self.n_updates,
+            "n_pretrain_steps": self.n_pretrain_steps,
+            "target_cache_keys": cache_keys,
+            "target_cache": (
+                torch.stack([self._target_cache[k] for k in cache_keys]) if cache_keys else None
+            ),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.online.load_state_dict(state["online"])
+        self.target.load_state_dict(state["target"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.n_updates = int(state["n_updates"])
+        self.n_pretrain_steps = int(state["n_pretrain_steps"])
+        keys, rows = state.get("target_cache_keys") or [], state.get("target_cache")
+        self._target_cache = dict(zip(keys, rows.clone(), strict=True)) if keys else {}
+
+
+def _adam(params, lr: float) -> torch.optim.Adam:
+    """Adam, fused into one kernel where this torch has it for CPU (about 2.5x faster here)."""
+    params = list(params)
+    try:
+        return torch.optim.Adam(params, lr=lr, fused=True)
+    except (RuntimeError, TypeError):
+        return torch.optim.Adam(params, lr=lr)

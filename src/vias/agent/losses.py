@@ -1,0 +1,141 @@
+"""The loss terms of TDQN + VIAS, each per transition ([B]) so the learner can weight them.
+
+Per-head TD (as TDQN): the target y of an action is applied to every head the action uses,
+not only to their mean. The VAS and VIS terms do the same with the critic's f in place of y,
+so every head of the action is pulled toward f and hence so is Q(o, a), their mean.
+
+    y = r + gamma * (1 - terminated) * max_{a' admissible in o'} Q_target(o', a')   # Eq. 5
+    TD term:  mean over used heads h of Huber(Q_h(o, a) - y)
+    VAS term: mean over used heads of (f - Q_h(o, a))^2 / 2, only where f is known   # Eq. 4
+    VIS loss: mean over used heads of (f - Q_h(o, a))^2                              # Eq. 3
+
+Eq. 4, Q <- Q + alpha TD + beta (f - Q), is one gradient step of
+Huber(TD) + lambda (f - Q)^2 / 2 with lambda = beta / alpha: inside Huber's quadratic zone
+(|TD| < delta) it is (TD^2 + lambda (f - Q)^2) / 2, the form TD + lambda (f - Q)^2 up to the
+common factor 1/2 that makes the update read exactly as Eq. 4.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from vias.agent.network import Heads, action_values
+
+
+def masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean over the used heads of each row: [M, 3] x [M, 3] bool -> [M]."""
+    return torch.where(mask, values, torch.zeros((), dtype=values.dtype)).sum(1) / mask.sum(1)
+
+
+def max_per_row(values: torch.Tensor, rows: torch.Tensor, n_rows: int) -> torch.Tensor:
+    """max of ``values`` over the entries of each row; 0 for a row with no entries."""
+    out = values.new_full((n_rows,), -torch.inf)
+    out.scatter_reduce_(0, rows, values, reduce="amax", include_self=True)
+    has_entries = torch.bincount(rows, minlength=n_rows) > 0
+    return torch.where(has_entries, out, torch.zeros((), dtype=out.dtype))
+
+
+def td_targets(
+    next_heads: Heads,
+    next_state_index: torch.Tensor,
+    next_row: torch.Tensor,
+    next_actions: torch.Tensor,
+    arity: torch.Tensor,
+    rewards: torch.Tensor,
+    terminated: torch.Tensor,
+    gamma: float,
+) -> torch.Tensor:
+    """y = r + gamma (1 - terminated) max_{a'} Q_target(o', a') over the admissible a' only. [B]
+
+    next_heads: target-network heads of the distinct o'; next_state_index: [M] row of
+    next_heads of each admissible next action; next_row: [M] its transition; next_actions [M, 3].
+    Only ``terminated`` stops the bootstrap: a truncated episode's o' is bootstrapped.
+    A transition with no admissible next action bootstraps 0.
+    """
+    q_next = action_values(next_heads, next_state_index, next_actions, arity)
+    best = max_per_row(q_next, next_row, len(rewards))
+    return rewards + gamma * (1.0 - terminated) * best  # Eq. 5 (target part)
+
+
+def td_loss(
+    head_q: torch.Tensor, mask: torch.Tensor, y: torch.Tensor, delta: float
+) -> torch.Tensor:
+    """Per-head Huber loss against the shared target y. [B]"""
+    per_head = F.huber_loss(head_q, y.unsqueeze(1).expand_as(head_q), reduction="none", delta=delta)
+    return masked_mean(per_head, mask)
+
+
+def critic_error(head_q: torch.Tensor, mask: torch.Tensor, f: torch.Tensor, fit: str):
+    """(f - Q)^2 per transition [B]: of the action value Q(o, a) = mean of the used heads
+    (``fit="action"``), or the mean over used heads of (f - Q_h)^2 (``fit="heads"``)."""
+    if fit == "action":
+        q = masked_mean(head_q, mask)
+        return (f - q) ** 2
+    return masked_mean((f.unsqueeze(1) - head_q) ** 2, mask)
+
+
+def vas_loss(
+    head_q: torch.Tensor, mask: torch.Tensor, f: torch.Tensor, fit: str = "action"
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(f - Q)^2 / 2 where f is known, exactly 0 (value and gradient) where f is NaN.
+
+    Returns the per-transition term [B] and the bool mask of known f [B].
+    """
+    known = ~torch.isnan(f)
+    f_safe = torch.where(known, f, torch.zeros((), dtype=f.dtype))  # NaN must not reach autograd
+    term = 0.5 * critic_error(head_q, mask, f_safe, fit)
+    return torch.where(known, term, torch.zeros((), dtype=term.dtype)), known
+
+
+def vas_weights(
+    f: torch.Tensor, y: torch.Tensor, lam: float, schedule: str, tolerance: float
+) -> torch.Tensor:
+    """Per-transition weight of the VAS term [B] (zero where f is unknown does not matter:
+    the term itself is zero there).
+
+    ``constant``: lambda. ``adaptive``: lambda * exp(-|f - y| / tolerance), with y the TD
+    target r + gamma max Q_target(o', a'), what the agent has learned from rewards: the
+    critic keeps its weight where it agrees with the agent's bootstrapped return and fades
+    where they disagree, so a wrong critic stops pulling Q away from what rewards say.
+    """
+    if schedule == "constant":
+        return torch.full_like(y, lam)
+    gap = (torch.nan_to_num(f) - y).abs()
+    return lam * torch.exp(-gap / tolerance)
+
+
+def vis_loss(
+    head_q: torch.Tensor, mask: torch.Tensor, f: torch.Tensor, fit: str = "action"
+) -> torch.Tensor:
+    """Eq. 3: (f - Q(o, a))^2 for every pre-training pair; gradients reach every used head. [B]"""
+    return critic_error(head_q, mask, f, fit)
+
+
+def validity_loss(
+    heads: Heads,
+    state_index: torch.Tensor,
+    adm_row: torch.Tensor,
+    adm_actions: torch.Tensor,
+    arity: torch.Tensor,
+    n_rows: int,
+) -> torch.Tensor:
+    """TDQN's supervised validity loss: binary cross-entropy (heads read as logits) pushing up
+    the templates that appear in o's admissible actions and the objects that appear in each
+    slot, and down the others. Object id 0 ("no object") is left out. A scalar.
+
+    state_index: [B] row of ``heads`` of each transition; adm_row [K], adm_actions [K, 3].
+    """
+    q_t = heads.template[state_index]
+    q_0 = heads.arg0[state_index][:, 1:]
+    q_1 = heads.arg1[state_index][:, 1:]
+    k = arity[adm_actions[:, 0]]
+    t_target = torch.zeros_like(q_t)
+    t_target[adm_row, adm_actions[:, 0]] = 1.0
+    o0_target = torch.zeros(n_rows, q_0.shape[1] + 1, dtype=q_t.dtype)
+    o1_target = torch.zeros_like(o0_target)
+    use0, use1 = k >= 1, k >= 2
+    o0_target[adm_row[use0], adm_actions[use0, 1]] = 1.0
+    o1_target[adm_row[use1], adm_actions[use1, 2]] = 1.0
+    bce = F.binary_cross_entropy_with_logits
+    return bce(q_t, t_target) + bce(q_0, o0_target[:, 1:]) + bce(q_1, o1_target[:, 1:])

@@ -1,0 +1,220 @@
+"""TDQNLearner: targets end to end, VAS / VIS effects, target sync, exact checkpoint resume."""
+
+from __future__ import annotations
+
+import copy
+import io
+import math
+
+import numpy as np
+import pytest
+import torch
+from agent_testlib import ARITY, N_OBJECTS, N_TEMPLATES, VOCAB, random_transition
+
+from vias.agent import AgentConfig, PrioritizedReplay, TDQNLearner, Transition, collate
+from vias.agent.network import action_values
+
+SMALL = dict(embedding_dim=8, hidden_size=16, num_threads=1)
+
+
+def learner(seed=0, **kw) -> TDQNLearner:
+    return TDQNLearner(AgentConfig(**{**SMALL, **kw}), VOCAB, N_TEMPLATES, N_OBJECTS, ARITY, seed)
+
+
+def random_batch(seed, n=16, **kw):
+    rng = np.random.default_rng(seed)
+    return collate([random_transition(rng, **kw) for _ in range(n)], np.arange(n))
+
+
+def q_of(lrn: TDQNLearner, batch) -> torch.Tensor:
+    with torch.no_grad():
+        heads = lrn.online(batch.obs_tokens, batch.obs_lengths)
+        return action_values(heads, batch.obs_index, batch.actions, lrn.arity)
+
+
+def params(module):
+    return [p.detach().clone() for p in module.parameters()]
+
+
+def set_constant_target(lrn: TDQNLearner, template, obj):
+    """Target heads that ignore the observation: weights 0, biases given."""
+    with torch.no_grad():
+        for head, bias in (
+            (lrn.target.template_head, template),
+            (lrn.target.arg0_head, obj),
+            (lrn.target.arg1_head, obj),
+        ):
+            head.weight.zero_()
+            head.bias.copy_(torch.tensor(bias))
+
+
+def one_step(obs, action, reward, terminated, next_adm, f=math.nan):
+    return Transition(
+        np.array(obs), action, reward, np.array([3, 4]), terminated, np.array(next_adm), f=f
+    )
+
+
+def test_update_targets_terminated_truncated_and_admissible_max():
+    lrn = learner(gamma=0.5)
+    template = [0.0, 0.0, 0.6, 100.0, 0.0]  # template 3 is huge but never admissible below
+    obj = [0.0, 0.2, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, 50.0]
+    set_constant_target(lrn, template, obj)
+    adm = [[2, 0, 0], [0, 1, 0], [1, 2, 2], [4, 2, 1]]  # Q: 0.6, 0.1, 0.8/3, 0.2
+    ts = [
+        one_step([5, 6], (0, 1, 0), 1.0, True, adm),  # terminal: y = r
+        one_step([5, 6], (0, 1, 0), 0.0, False, adm),  # truncated or not: bootstrap
+        one_step([7], (2, 0, 0), 0.5, False, [[0, 8, 0], [2, 0, 0]]),
+    ]  # (0 + 50)/2 = 25
+    batch = collate(ts, np.arange(3))
+    q = q_of(lrn, batch)
+    stats = lrn.update(batch)
+    y = torch.tensor([1.0, 0.5 * 0.6, 0.5 + 0.5 * 25.0])
+    np.testing.assert_allclose(stats["td_errors"], (y - q).abs().numpy(), rtol=1e-5, atol=1e-6)
+    assert stats["td_errors"].shape == (3,)
+
+
+def test_vas_pulls_q_toward_f():
+    # r = 0 and terminal: TD alone pulls Q to 0; the VAS term pulls it toward f = 0.8
+    ts = [
+        one_step([5, 6, 7], (1, 2, 3), 0.0, True, [[2, 0, 0]], f=0.8),
+        one_step([9, 3], (0, 4, 0), 0.0, True, [[2, 0, 0]], f=0.8),
+    ]
+    batch = collate(ts, np.arange(2))
+    with_vas, without = learner(vas_lambda=10.0, lr=1e-2), learner(vas_lambda=0.0, lr=1e-2)
+    start = q_of(with_vas, batch)
+    for _ in range(60):
+        with_vas.update(batch)
+        without.update(batch)
+    q_vas, q_plain = q_of(with_vas, batch), q_of(without, batch)
+    assert torch.all((q_vas - 0.8).abs() < (start - 0.8).abs())
+    assert torch.all(q_vas > 0.6)  # optimum lambda f / (1 + lambda) = 0.727 per head
+    assert torch.all(q_plain.abs() < 0.1)
+
+
+@pytest.mark.parametrize("replay_weights", [False, True])
+def test_vas_contributes_exactly_nothing_where_f_is_nan(replay_weights):
+    batch = random_batch(3, f=math.nan)
+    if replay_weights:
+        batch.weights = torch.linspace(0.2, 1.0, len(batch))
+    a, b = learner(vas_lambda=7.0), learner(vas_lambda=0.0)
+    sa, sb = a.update(batch), b.update(batch)
+    assert sa["loss"] == sb["loss"] and sa["vas_loss"] == 0.0 and sa["vas_fraction"] == 0.0
+    for pa, pb in zip(params(a.online), params(b.online), strict=True):
+        assert torch.equal(pa, pb)
+
+
+def test_vas_with_some_f_known_changes_only_through_those_rows():
+    batch = random_batch(4)
+    known = ~batch.f.isnan()
+    assert 0 < known.sum() < len(batch)
+    a, b = learner(vas_lambda=3.0), learner(vas_lambda=0.0)
+    sa, sb = a.update(batch), b.update(batch)
+    assert sa["td_loss"] == pytest.approx(sb["td_loss"], rel=1e-6)
+    assert sa["loss"] > sb["loss"]
+    assert sa["vas_fraction"] == pytest.approx(known.float().mean().item())
+
+
+def test_vis_pretraining_lowers_squared_error():
+    rng = np.random.default_rng(5)
+    obs = [rng.integers(2, VOCAB, size=6) for _ in range(4)]
+    acts = np.array([[0, 1, 0], [1, 2, 3], [2, 0, 0], [3, 4, 0], [4, 5, 6], [1, 7, 8]])
+    obs_rows = [obs[i % 4] for i in range(6)]  # observations repeat, as VIS passes them
+    f = np.array([0.9, 0.1, 0.5, 0.0, 0.7, 0.3])
+    lrn = learner(lr=1e-2)
+    first = lrn.pretrain_step(obs_rows, acts, f)["vis_loss"]
+    for _ in range(80):
+        last = lrn.pretrain_step(obs_rows, acts, f)["vis_loss"]
+    assert last < 0.05 * first
+    with pytest.raises(ValueError, match="NaN"):
+        lrn.pretrain_step(obs_rows, acts, np.full(6, np.nan))
+    before = params(lrn.target)
+    lrn.sync_target()
+    assert not all(torch.equal(x, y) for x, y in zip(before, params(lrn.target), strict=True))
+
+
+def test_target_synced_every_c_updates():
+    lrn = learner(target_sync_every=3)
+    batch = random_batch(6)
+    start = params(lrn.target)
+    for i in range(1, 7):
+        lrn.update(batch)
+        same_as_online = all(
+            torch.equal(x, y) for x, y in zip(params(lrn.online), params(lrn.target), strict=True)
+        )
+        assert same_as_online == (i % 3 == 0)
+        if i < 3:
+            assert all(torch.equal(x, y) for x, y in zip(start, params(lrn.target), strict=True))
+
+
+def test_validity_loss_option_trains_admissible_templates_up():
+    lrn = learner(validity_loss_weight=1.0, lr=1e-2, vas_lambda=0.0, heads="independent")
+    batch = random_batch(8, n=8)
+    for _ in range(40):
+        stats = lrn.update(batch)
+    assert stats["validity_loss"] > 0
+    with torch.no_grad():
+        t = lrn.online(batch.obs_tokens, batch.obs_lengths).template[batch.obs_index]
+    adm = torch.zeros_like(t, dtype=torch.bool)
+    adm[batch.adm_row, batch.adm_actions[:, 0]] = True
+    assert t[adm].mean() > t[~adm].mean() + 1.0
+
+
+@pytest.mark.parametrize("cache", [0, 1000])
+def test_state_dict_round_trip_gives_bit_identical_updates(cache):
+    rng = np.random.default_rng(8)
+    cfg = dict(target_sync_every=3, target_cache_size=cache, validity_loss_weight=0.1,
+               heads="independent")
+    buf = PrioritizedReplay(40)
+    for _ in range(40):
+        buf.add(random_transition(rng))
+    a = learner(seed=1, **cfg)
+    sample_rng = np.random.default_rng(0)
+    for _ in range(4):  # past one target sync, Adam state non-trivial
+        batch = buf.sample(12, sample_rng)
+        buf.update_priorities(batch.indices, a.update(batch)["td_errors"])
+    blob = io.BytesIO()
+    torch.save(copy.deepcopy(a.state_dict()), blob)
+    blob.seek(0)
+    b = learner(seed=99, **cfg)
+    b.load_state_dict(torch.load(blob, weights_only=False))
+    assert b._target_cache.keys() == a._target_cache.keys()  # the cache is state too
+    batches = [buf.sample(12, sample_rng) for _ in range(5)]
+    for batch in batches:
+        sa, sb = a.update(batch), b.update(batch)
+        assert {k: v for k, v in sa.items() if k != "td_errors"} == {
+            k: v for k, v in sb.items() if k != "td_errors"
+        }
+        assert np.array_equal(sa["td_errors"], sb["td_errors"])
+    for pa, pb in zip(
+        params(a.online) + params(a.target), params(b.online) + params(b.target), strict=True
+    ):
+        assert torch.equal(pa, pb)
+    assert a.n_updates == b.n_updates == 9
+
+
+def test_target_cache_gives_the_same_targets():
+    batch = random_batch(11)
+    plain, cached = learner(target_cache_size=0), learner(target_cache_size=100)
+    for _ in range(3):  # second and third update read the cache
+        sp, sc = plain.update(batch), cached.update(batch)
+        np.testing.assert_allclose(sp["td_errors"], sc["td_errors"], rtol=1e-5, atol=1e-6)
+    assert len(cached._target_cache) == len(batch.next_keys)
+    cached.sync_target()
+    assert not cached._target_cache
+
+
+def test_same_seed_same_init_and_global_rng_untouched():
+    torch.manual_seed(123)
+    expected = torch.rand(3)
+    torch.manual_seed(123)
+    a, b = learner(seed=4), learner(seed=4)
+    assert torch.equal(torch.rand(3), expected)
+    assert all(torch.equal(x, y) for x, y in zip(params(a.online), params(b.online), strict=True))
+
+
+def test_q_values_for_policy():
+    lrn = learner()
+    rng = np.random.default_rng(0)
+    t = random_transition(rng)
+    (q,) = lrn.q_values([t.obs], [t.next_admissible])
+    assert q.shape == (len(t.next_admissible),) and q.dtype == np.float64

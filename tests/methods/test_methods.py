@@ -1,0 +1,137 @@
+import numpy as np
+import pytest
+import torch
+
+from vias.agent import AgentConfig, TDQNLearner, Tokenizer, Transition, collate
+from vias.agent.network import action_values
+from vias.agent.policy import score_actions
+from vias.critics.oracle import OracleCritic
+from vias.home.env import HouseholdEnv
+from vias.methods import METHODS, PAPER_METHODS, get_method
+from vias.methods.rs import shaped_reward
+from vias.methods.vas import query_interval
+from vias.methods.vis import collect, critic_query, pretrain
+from vias.train.loop import train
+
+
+def test_the_paper_methods_switch_on_what_the_paper_says():
+    assert PAPER_METHODS == ("tdqn", "tdqn-rs", "tdqn-vis", "tdqn-vas", "tdqn-vias")
+    flags = {name: (m.vis, m.vas, m.rs, m.learns) for name, m in METHODS.items()}
+    assert flags["tdqn"] == (False, False, False, True)
+    assert flags["tdqn-vias"] == (True, True, False, True)
+    assert flags["tdqn-vias-rs"] == (True, True, True, True)
+    assert flags["llm-greedy"] == (False, False, False, False)
+    assert not get_method("tdqn").uses_critic and get_method("llm-greedy").uses_critic
+    with pytest.raises(ValueError, match="unknown method"):
+        get_method("tdqn+magic")
+
+
+@pytest.mark.parametrize(
+    ("length", "every", "expected"),
+    [(8, None, 4), (5, None, 2), (1, None, 1), (8, 3, 3), (8, 0, 1)],
+)
+def test_query_interval_follows_the_optimal_plan_length(length, every, expected):
+    assert query_interval(length, every) == expected
+
+
+def test_reward_shaping_adds_eta_times_the_rating():
+    assert shaped_reward(1.0, 1, 0.1) == pytest.approx(1.1)
+    assert shaped_reward(0.0, -1, 0.1) == pytest.approx(-0.1)
+    assert shaped_reward(0.0, None, 0.1) == 0.0
+
+
+def test_llm_greedy_with_the_exact_oracle_solves_every_instance_optimally(tmp_path, tiny):
+    result = train(
+        tiny(method="llm-greedy", critic="oracle", eval_episodes=10), tmp_path / "g", quiet=True
+    )
+    (row,) = result.metrics
+    assert row["step"] == 0 and row["success_rate"] == 1.0
+    assert row["mean_length"] == pytest.approx(row["optimal_length"])
+
+
+def _learner(env, tokenizer, **config):
+    return TDQNLearner(
+        AgentConfig(hidden_size=32, embedding_dim=16, **config),
+        tokenizer.vocab_size,
+        len(env.templates),
+        len(env.object_vocabulary),
+        env.template_arity,
+        seed=0,
+        goal_token=tokenizer.ids["obs"],
+    )
+
+
+def test_vis_pretraining_lowers_the_critic_error():
+    env = HouseholdEnv("setup-table")
+    tokenizer = Tokenizer(env.vocabulary_words())
+    samples, values = collect(env, 40, np.random.default_rng(0), OracleCritic(), epsilon=0.5)
+    learner = _learner(env, tokenizer)
+
+    def error():
+        q = learner.q_values(
+            [tokenizer.encode(s.query.observation) for s in samples],
+            [s.admissible_ids for s in samples],
+        )
+        return float(np.mean([np.mean((f - qq) ** 2) for f, qq in zip(values, q, strict=True)]))
+
+    before = error()
+    summary = pretrain(
+        learner,
+        tokenizer,
+        samples,
+        values,
+        updates=60,
+        batch_observations=8,
+        rng=np.random.default_rng(1),
+    )
+    assert error() < 0.25 * before
+    assert summary["vis_loss_last"] < summary["vis_loss_first"]
+    # the target network was synced: it scores like the online network
+    tokens = [tokenizer.encode(samples[0].query.observation)]
+    np.testing.assert_allclose(
+        score_actions(learner.target, tokens, [samples[0].admissible_ids], learner.arity)[0],
+        learner.q_values(tokens, [samples[0].admissible_ids])[0],
+        rtol=1e-5,
+        atol=1e-6,
+    )
+
+
+def _batch_with_f(env, tokenizer, f):
+    observation, info = env.reset(options={"instance_seed": 0})
+    query = critic_query(env, observation)
+    chosen = 0
+    nxt, reward, terminated, _, next_info = env.step(query.actions[chosen])
+    transition = Transition(
+        tokenizer.encode(observation),
+        tuple(info["admissible_ids"][chosen]),
+        reward,
+        tokenizer.encode(nxt),
+        terminated,
+        next_info["admissible_ids"],
+        f=f,
+    )
+    return collate([transition] * 4, np.arange(4), np.ones(4, dtype=np.float32))
+
+
+def test_vas_term_moves_q_toward_f_and_vanishes_where_f_is_unknown():
+    env = HouseholdEnv("setup-table")
+    tokenizer = Tokenizer(env.vocabulary_words())
+    with_f = _learner(env, tokenizer, vas_lambda=5.0, lr=3e-3, target_sync_every=1000)
+    without = _learner(env, tokenizer, vas_lambda=5.0, lr=3e-3, target_sync_every=1000)
+    plain = _learner(env, tokenizer, vas_lambda=0.0, lr=3e-3, target_sync_every=1000)
+    high = _batch_with_f(env, tokenizer, 0.95)
+    unknown = _batch_with_f(env, tokenizer, float("nan"))
+
+    @torch.no_grad()
+    def q(learner):
+        heads = learner.online(high.obs_tokens, high.obs_lengths)
+        return float(action_values(heads, high.obs_index, high.actions, learner.arity)[0])
+
+    start = q(with_f)
+    for _ in range(15):
+        with_f.update(high)
+        without.update(unknown)
+        plain.update(unknown)
+    assert q(with_f) > start + 0.2  # pulled toward f = 0.95
+    for a, b in zip(without.online.parameters(), plain.online.parameters(), strict=True):
+        assert torch.equal(a, b)  # f unknown: exactly TDQN's update
