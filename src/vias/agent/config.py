@@ -20,7 +20,7 @@ class AgentConfig:
     gamma: float = 0.9  # discount factor, in [0, 1]
     lr: float = 1e-3  # Adam learning rate (alpha of Eq. 4), > 0
     batch_size: int = 64  # transitions per update, >= 1
-    update_every: int = 1  # environment steps per learner update, >= 1
+    update_every: int = 4  # environment steps per learner update, >= 1
     learning_starts: int = 500  # environment steps before the first update, >= 0
     target_sync_every: int = 500  # C: learner updates between target-network copies, >= 1
     grad_clip_norm: float = 5.0  # max global L2 norm of the gradient, > 0 (inf: no clipping)
@@ -33,7 +33,7 @@ class AgentConfig:
     validity_loss_weight: float = 0.0  # TDQN's BCE on admissible templates/objects, >= 0
     # --- action selection ---
     policy: str = "softmax"  # "softmax" (paper), "epsilon_greedy" or "greedy"
-    temperature: float = 1.0  # softmax temperature, >= 0 (0: greedy)
+    temperature: float = 0.1  # softmax temperature, >= 0 (0: greedy); Q lies in 0..1
     epsilon_start: float = 1.0  # epsilon-greedy: epsilon at step 0, in [0, 1]
     epsilon_end: float = 0.05  # epsilon-greedy: final epsilon, in [0, 1]
     epsilon_decay_steps: int = 10_000  # epsilon-greedy: steps of linear decay, >= 1

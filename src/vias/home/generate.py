@@ -80,17 +80,21 @@ class HomeBuilder:
         return SceneGraph(nodes=dict(self.nodes), edges=list(self.edges), source=self.source)
 
 
-def build_home(seed: int, distractors: int = 7, exclude: tuple[str, ...] = ()) -> HomeBuilder:
+def build_home(
+    seed: int, distractors: int = 7, exclude: tuple[str, ...] = (), furnishing: float = 1.0
+) -> HomeBuilder:
     """Rooms and furniture of a home, with ``distractors`` props placed where they belong.
 
-    ``exclude`` lists prop classes a task will place itself (so they are not duplicated).
+    ``exclude`` lists prop classes a task will place itself (so they are not duplicated);
+    ``furnishing`` scales the chance of each optional piece of furniture (0: essentials only).
     """
     rng = random.Random(seed)
     home = HomeBuilder(source=f"<generated home {seed}>")
     for room_name in ROOMS:
         room = home.add_room(room_name)
         for class_name, probability in ROOM_FURNITURE[room_name]:
-            if probability >= 1.0 or rng.random() < probability:
+            chance = rng.random()
+            if probability >= 1.0 or chance < probability * furnishing:
                 home.add_furniture(class_name, room)
     candidates = [name for name in DISTRACTOR_PROPS if name not in exclude]
     for class_name in rng.sample(candidates, k=min(distractors, len(candidates))):

@@ -130,6 +130,10 @@ class Task:
     title: str = ""
     env_id: str = ""
     plan_range: tuple[int, int] = (1, 40)
+    # how furnished and cluttered the generated homes are (Table 1: difficulty rises)
+    home_size: dict = {"distractors": 7, "furnishing": 1.0}  # noqa: RUF012
+    rooms_in_play: tuple[str, ...] = ROOMS  # the rooms of a generated home the agent uses
+    start_weights: dict = {}  # noqa: RUF012  (relative chance of each start room; default 1)
 
     def __init__(self):
         self._cache: dict[tuple, tuple[SceneGraph | None, TaskInstance]] = {}
@@ -187,11 +191,13 @@ class Task:
         raise NotImplementedError
 
     def _finish_home(
-        self, rng, home: HomeBuilder, goal, goal_text, extra=frozenset(), start_weights=(1, 1, 1, 1)
+        self, rng, home: HomeBuilder, goal, goal_text, extra=frozenset()
     ) -> TaskInstance:
-        start = home.room_ids[rng.choices(ROOMS, weights=start_weights)[0]]
+        rooms = [room for room in ROOMS if room in self.rooms_in_play]
+        weights = [self.start_weights.get(room, 1) for room in rooms]
+        start = home.room_ids[rng.choices(rooms, weights=weights)[0]]
         home.add_character(start)
-        world = World(home.build())
+        world = World(home.build(), rooms=[home.room_ids[room] for room in rooms])
         return TaskInstance(
             self.name,
             "",
@@ -204,11 +210,14 @@ class Task:
         )
 
 
-def _place(rng: random.Random, home: HomeBuilder, class_name: str, allowed: tuple[str, ...] | None):
+def _place(rng: random.Random, home: HomeBuilder, class_name: str, allowed: tuple[str, ...] | None,
+           rooms: tuple[str, ...] = ROOMS):
+    in_play = {home.room_ids[room] for room in rooms}
     places = [
         (relation, holder, weight)
         for relation, holder, weight in home.places_for(class_name)
-        if allowed is None or home.nodes[holder].class_name in allowed
+        if (allowed is None or home.nodes[holder].class_name in allowed)
+        and home.room_of[holder] in in_play
     ]
     if not places:
         return None
@@ -225,23 +234,23 @@ def _put_goal(names: list[str], destination: str) -> str:
 class SetupTable(Task):
     name, title, env_id = "setup-table", "Setup Table", "vias/SetupTable-v0"
     plan_range = (3, 6)
+    home_size = {"distractors": 2, "furnishing": 0.3}  # noqa: RUF012
+    rooms_in_play = ("kitchen",)
     sources = ("kitchencounter", "kitchencabinet", "dishwasher")
 
     def _sample_home(self, rng, home_seed):
         classes = rng.sample(TABLEWARE, k=rng.choices((1, 2), weights=(3, 2))[0])
-        home = build_home(home_seed, exclude=tuple(classes))
+        home = build_home(home_seed, exclude=tuple(classes), **self.home_size)
         table = home.furniture["kitchentable"][0]
         objects, keys = [], []
         for class_name in classes:
-            placed = _place(rng, home, class_name, self.sources)
+            placed = _place(rng, home, class_name, self.sources, self.rooms_in_play)
             if placed is None:
                 return None
             objects.append(placed[0])
             keys.append(placed[1])
         goal = [Predicate("ON", obj, table) for obj in objects]
-        instance = self._finish_home(
-            rng, home, goal, _put_goal(classes, "kitchentable"), start_weights=(4, 1, 1, 1)
-        )
+        instance = self._finish_home(rng, home, goal, _put_goal(classes, "kitchentable"))
         return instance, _combination(keys, instance)
 
     def _sample_scene(self, rng, scene):
@@ -251,6 +260,8 @@ class SetupTable(Task):
 class PrepareFood(Task):
     name, title, env_id = "prepare-food", "Prepare Food", "vias/PrepareFood-v0"
     plan_range = (5, 10)
+    home_size = {"distractors": 4, "furnishing": 0.6}  # noqa: RUF012
+    rooms_in_play = ("kitchen", "livingroom", "bedroom")
 
     def _sample_home(self, rng, home_seed):
         foods = rng.sample(FOOD, k=rng.choice((1, 2)))
@@ -258,12 +269,12 @@ class PrepareFood(Task):
         classes = foods + utensils
         if len(classes) < 2:
             classes.append(rng.choice([f for f in FOOD if f not in classes]))
-        home = build_home(home_seed, exclude=tuple(classes))
+        home = build_home(home_seed, exclude=tuple(classes), **self.home_size)
         table = home.furniture["kitchentable"][0]
         objects, keys = [], []
         for class_name in classes:
             allowed = tuple(f for _, f, _ in PLACEMENTS[class_name] if f != "kitchentable")
-            placed = _place(rng, home, class_name, allowed)
+            placed = _place(rng, home, class_name, allowed, self.rooms_in_play)
             if placed is None:
                 return None
             objects.append(placed[0])
@@ -279,9 +290,10 @@ class PrepareFood(Task):
 class TurnOnTV(Task):
     name, title, env_id = "turn-on-tv", "Turn on TV", "vias/TurnOnTV-v0"
     plan_range = (5, 12)
+    start_weights = {"livingroom": 0}  # noqa: RUF012
 
     def _sample_home(self, rng, home_seed):
-        home = build_home(home_seed, exclude=("remotecontrol",))
+        home = build_home(home_seed, exclude=("remotecontrol",), **self.home_size)
         tv = home.furniture["tv"][0]
         sofa = home.furniture["sofa"][0]
         remote, key = _place(rng, home, "remotecontrol", None)
@@ -294,7 +306,7 @@ class TurnOnTV(Task):
                     home.set_states(node_id, add={"ON"}, remove={"OFF"})
         goal, text = _tv_goal(rng, tv, sofa, remote)
         instance = self._finish_home(
-            rng, home, goal, text, extra={remote}, start_weights=(1, 0, 1, 1)
+            rng, home, goal, text, extra={remote}
         )
         return instance, _combination(
             [key, "unplugged" if unplugged else "plugged", f"{len(goal)} goals"], instance

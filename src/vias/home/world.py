@@ -91,15 +91,23 @@ class World:
 
     ``interactive`` limits the objects the agent can see and act on (a task instance on a
     full VirtualHome apartment picks its objects and a few distractors); by default every
-    furniture, appliance and prop of the scene is interactive.
+    furniture, appliance and prop of the scene is interactive. ``rooms`` limits the rooms
+    in play (the agent can walk to these only; objects elsewhere are not interactive).
     """
 
-    def __init__(self, graph: SceneGraph, interactive: Iterable[int] | None = None):
+    def __init__(
+        self,
+        graph: SceneGraph,
+        interactive: Iterable[int] | None = None,
+        rooms: Iterable[int] | None = None,
+    ):
         self.graph = graph
-        rooms = sorted(graph.rooms(), key=lambda node: node.id)
-        self.rooms: tuple[int, ...] = tuple(room.id for room in rooms)
-        room_set = set(self.rooms)
-        placement = _initial_placement(graph, room_set)
+        all_rooms = {room.id for room in graph.rooms()}
+        room_set = set(all_rooms if rooms is None else rooms)
+        if not room_set <= all_rooms or not room_set:
+            raise SceneFormatError(f"{graph.source}: rooms {sorted(room_set)} are not its rooms")
+        self.rooms: tuple[int, ...] = tuple(sorted(room_set))
+        placement = _initial_placement(graph, all_rooms)
         if interactive is None:
             interactive = [
                 node.id
@@ -108,6 +116,7 @@ class World:
                 and not is_scenery(node)
                 and node.class_name != "character"
                 and node.id in placement
+                and _room_of(node.id, placement, all_rooms) in room_set
             ]
         chosen = sorted(set(interactive))
         for node_id in chosen:
@@ -128,14 +137,19 @@ class World:
         chosen_set = set(chosen)
         # Furniture stays in its room; a movable's initial holder must be interactive
         # furniture or a room (otherwise it lies in the room, as if on the floor).
-        self.room_of_furniture = {i: _room_of(i, placement, room_set) for i in self.furniture}
+        self.room_of_furniture = {i: _room_of(i, placement, all_rooms) for i in self.furniture}
+        outside = [i for i in chosen if _room_of(i, placement, all_rooms) not in room_set]
+        if outside:
+            raise SceneFormatError(
+                f"{graph.source}: objects {outside} are outside the rooms in play"
+            )
         self.initial_where = []
         for node_id in self.movables:
             relation, holder = placement[node_id]
             if holder not in room_set and (
                 holder not in chosen_set or holder in self.movable_index
             ):
-                relation, holder = "INSIDE", _room_of(node_id, placement, room_set)
+                relation, holder = "INSIDE", _room_of(node_id, placement, all_rooms)
             self.initial_where.append((relation, holder))
         self.furniture_in_room: dict[int, tuple[int, ...]] = {
             room: tuple(f for f in self.furniture if self.room_of_furniture[f] == room)

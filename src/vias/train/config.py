@@ -36,15 +36,15 @@ class ShapingConfig:
     )
     rs_eta: float = _help("reward shaping: r + eta * rating (rating in -1, 0, +1)", default=0.1)
     vis_observations: int = _help(
-        "VIS: observations collected by a random agent before training", default=400
+        "VIS: observations collected before training", default=1500
     )
     vis_epsilon: float = _help(
         "VIS: the collecting agent acts at random with this probability, else greedily on "
         "the critic's values (1: a purely random agent)",
         default=0.5,
     )
-    vis_updates: int = _help("VIS: pre-training updates on the collected pairs", default=600)
-    vis_batch: int = _help("VIS: observations per pre-training update", default=32)
+    vis_updates: int = _help("VIS: pre-training updates on the collected pairs", default=1500)
+    vis_batch: int = _help("VIS: observations per pre-training update", default=64)
     demos: str | None = _help(
         "VIS: a JSONL file of demonstration transcripts to collect observations from "
         "instead of a random agent",

@@ -1,6 +1,11 @@
-"""Speed of one TDQN learner update and of one action selection, on synthetic data.
+"""Speed of the TDQN agent: one update, one action selection, and a whole training run.
 
-    python benchmarks/agent_update_speed.py [--repeats 30] [--buffer 5000] [--pool 2000]
+    python benchmarks/agent_speed.py [--repeats 30] [--buffer 5000] [--pool 2000] [--steps 5000]
+
+Whole run: a real ``vias train`` run of TDQN on Setup Table (environment steps, action
+selection, replay and one update every ``update_every`` steps), in environment steps per
+second; the reference's figure is estimated from its measured update and selection times
+plus the same environment and replay costs.
 
 Data: observations of 60-80 random tokens (vocabulary 300), 11 templates, 150 objects,
 25 admissible actions per state, batch 64, prioritized replay. Two data sets:
@@ -227,11 +232,37 @@ def bench_selection(args, arity: torch.Tensor) -> dict:
     return out
 
 
+def bench_run(steps: int, reference_ms: dict[str, float]) -> list[tuple[str, float]]:
+    """Environment steps per second of a whole TDQN run (updates included)."""
+    import tempfile
+
+    from vias.train.config import RunConfig
+    from vias.train.loop import Trainer
+
+    config = RunConfig(task="setup-table", method="tdqn", steps=steps, eval_every=steps,
+                       eval_episodes=1, checkpoint_every=steps)
+    with tempfile.TemporaryDirectory() as out:
+        trainer = Trainer(config, out, quiet=True)
+        start_cpu = time.process_time()
+        trainer.run()
+        cpu = time.process_time() - start_cpu
+    updates = trainer.learner.n_updates
+    ours = steps / cpu
+    # the reference does the same per step, with its own selection and update times
+    ours_model_ms = (reference_ms["ours_select"] * steps + reference_ms["ours_update"] * updates)
+    other_ms = max(cpu * 1000 - ours_model_ms, 0.0)
+    reference_total_ms = (other_ms + reference_ms["ref_select"] * steps
+                          + reference_ms["ref_update"] * updates)
+    return [(f"whole run, vias ({steps} steps, {updates} updates)", ours),
+            ("whole run, reference TDQN (estimated)", steps / (reference_total_ms / 1000))]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--buffer", type=int, default=5000)
     parser.add_argument("--pool", type=int, default=2000)
+    parser.add_argument("--steps", type=int, default=5000, help="steps of the whole-run figure")
     args = parser.parse_args()
     torch_setup(1)
     torch.manual_seed(0)
@@ -251,6 +282,18 @@ def main() -> None:
         compared = base and "reference" not in name and ("update" in name or "select" in name)
         ratio = f"  x{base / cpu:5.2f}" if compared else ""
         print(f"{name:<56} {wall:8.2f} [{cpu:7.2f}]{ratio}")
+    cpu_of = {name: cpu for name, (_, cpu) in results.items()}
+    component_ms = {
+        "ours_update": cpu_of["[distinct] vias update, packed GRU"],
+        "ref_update": cpu_of["[distinct] reference TDQN update (4 GRUs)"],
+        "ours_select": cpu_of["select one state: vias"],
+        "ref_select": cpu_of["select one state: reference TDQN (4 GRUs)"],
+    }
+    run = bench_run(args.steps, component_ms)
+    print("environment steps per second (CPU time), updates included:")
+    for name, rate in run:
+        print(f"{name:<56} {rate:8.1f} steps/s")
+    print(f"{'ratio vias / reference':<56} x{run[0][1] / run[1][1]:.2f}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,124 @@
+"""How good is a critic? Its values against the planner's exact Q* on states of a task.
+
+States come from walks on task instances that mix optimal and random actions (so they
+cover the path to the goal and the detours an exploring agent takes). For each state the
+critic scores every admissible action once, and is compared with Q*(s, a) =
+gamma ** (optimal steps left after a):
+
+- ``top1``: share of states where the critic's best action is an optimal one;
+- ``spearman``: mean rank correlation between f and Q* over the states where Q* is not
+  constant;
+- ``mae``: mean |f - Q*| over all answered actions (a calibration measure: minilm's values
+  are relative, so its MAE says little);
+- ``queries`` and ``seconds_per_query``: what the critic cost (cache hits included).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from vias.critics.base import Critic, CriticQuery
+from vias.critics.oracle import PlannerContext
+from vias.home.env import HouseholdEnv
+from vias.home.planner import plan, q_star
+
+
+@dataclass
+class CriticReport:
+    critic: str
+    task: str
+    states: int
+    top1: float
+    spearman: float
+    mae: float
+    queries: int
+    seconds_per_query: float
+    is_language_model: bool
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def sample_states(task: str, count: int, seed: int = 0, split: str = "test",
+                  optimal_share: float = 0.6):
+    """``count`` (env snapshot, query) pairs from walks on ``task``'s instances."""
+    rng = np.random.default_rng(seed)
+    env = HouseholdEnv(task, split)
+    picked = []
+    instance_seed = 0
+    while len(picked) < count:
+        observation, info = env.reset(options={"instance_seed": instance_seed})
+        instance_seed += 1
+        for _ in range(int(info["instance"]["optimal_length"]) + 2):
+            if len(picked) >= count:
+                break
+            if not env.instance.satisfied(env.state):
+                query = CriticQuery(env.instance.goal_text, observation,
+                                    tuple(env.admissible_texts),
+                                    PlannerContext(env.instance, env.state,
+                                                   tuple(env.admissible)))
+                picked.append(query)
+            steps = plan(env.instance, env.state)
+            if steps and rng.random() < optimal_share:
+                action = env.instance.world.action_text(steps[0])
+            else:
+                action = info["admissible"][int(rng.integers(len(info["admissible"])))]
+            observation, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                break
+    return picked
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Rank correlation with average ranks for ties; NaN when either side is constant."""
+    ra, rb = _ranks(a), _ranks(b)
+    if ra.std() == 0 or rb.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def _ranks(values: np.ndarray) -> np.ndarray:
+    order = np.argsort(values, kind="stable")
+    ranks = np.empty(len(values))
+    ranks[order] = np.arange(len(values), dtype=float)
+    for value in np.unique(values):
+        tied = values == value
+        ranks[tied] = ranks[tied].mean()
+    return ranks
+
+
+def evaluate_critic(critic: Critic, task: str, states: int = 200, seed: int = 0,
+                    gamma: float = 0.9, split: str = "test") -> CriticReport:
+    queries = sample_states(task, states, seed, split)
+    started = time.perf_counter()
+    answers = critic.score(queries)
+    elapsed = time.perf_counter() - started
+    top1, correlations, errors = [], [], []
+    for query, values in zip(queries, answers, strict=True):
+        context = query.context
+        truth = np.asarray(q_star(context.instance, context.state, list(context.actions), gamma))
+        known = ~np.isnan(values)
+        if not known.any():
+            top1.append(0.0)
+            continue
+        best = int(np.argmax(np.where(known, values, -np.inf)))
+        top1.append(float(truth[best] >= truth.max() - 1e-9))
+        errors.extend(np.abs(values[known] - truth[known]))
+        if known.sum() >= 2:
+            rho = spearman(values[known], truth[known])
+            if not np.isnan(rho):
+                correlations.append(rho)
+    return CriticReport(
+        critic=critic.name,
+        task=task,
+        states=len(queries),
+        top1=float(np.mean(top1)),
+        spearman=float(np.mean(correlations)) if correlations else float("nan"),
+        mae=float(np.mean(errors)) if errors else float("nan"),
+        queries=len(queries),
+        seconds_per_query=elapsed / max(1, len(queries)),
+        is_language_model=critic.is_language_model,
+    )
