@@ -259,16 +259,15 @@ class SetupTable(Task):
 
 class PrepareFood(Task):
     name, title, env_id = "prepare-food", "Prepare Food", "vias/PrepareFood-v0"
-    plan_range = (5, 10)
+    plan_range = (5, 8)
     home_size = {"distractors": 4, "furnishing": 0.6}  # noqa: RUF012
     rooms_in_play = ("kitchen", "livingroom", "bedroom")
 
     def _sample_home(self, rng, home_seed):
-        foods = rng.sample(FOOD, k=rng.choice((1, 2)))
-        utensils = rng.sample([u for u in UTENSILS if u not in foods], k=rng.choice((0, 1, 1)))
-        classes = foods + utensils
-        if len(classes) < 2:
-            classes.append(rng.choice([f for f in FOOD if f not in classes]))
+        # two things to gather: two foods, or a food and a utensil
+        food = rng.choice(FOOD)
+        second = rng.choice([c for c in (*FOOD, *UTENSILS) if c != food])
+        classes = [food, second]
         home = build_home(home_seed, exclude=tuple(classes), **self.home_size)
         table = home.furniture["kitchentable"][0]
         objects, keys = [], []
@@ -289,15 +288,17 @@ class PrepareFood(Task):
 
 class TurnOnTV(Task):
     name, title, env_id = "turn-on-tv", "Turn on TV", "vias/TurnOnTV-v0"
-    plan_range = (5, 12)
+    plan_range = (7, 12)
     start_weights = {"livingroom": 0}  # noqa: RUF012
 
     def _sample_home(self, rng, home_seed):
         home = build_home(home_seed, exclude=("remotecontrol",), **self.home_size)
         tv = home.furniture["tv"][0]
         sofa = home.furniture["sofa"][0]
-        remote, key = _place(rng, home, "remotecontrol", None)
-        unplugged = rng.random() < 0.4
+        # the remote is as often left in the bedroom as in the livingroom
+        remote_room = rng.choice((("livingroom",), ("bedroom",)))
+        remote, key = _place(rng, home, "remotecontrol", None, remote_room)
+        unplugged = rng.random() < 0.6
         if unplugged:
             home.set_states(tv, add={"PLUGGED_OUT"}, remove={"PLUGGED_IN"})
         for appliance in ("floorlamp", "radio", "tablelamp", "computer"):
@@ -337,7 +338,7 @@ class TurnOnTV(Task):
 
 
 def _tv_goal(rng, tv, sofa, remote):
-    if remote != NO_OBJECT and rng.random() < 0.5:
+    if remote != NO_OBJECT and rng.random() < 0.7:
         return (
             [Predicate("SWITCHED_ON", tv), Predicate("SITTING", sofa), Predicate("HOLDS", remote)],
             "turn on the tv and sit on the sofa with the remotecontrol.",
