@@ -49,12 +49,13 @@ def config_from_args(args) -> RunConfig:
 
 def run(args) -> int:
     from vias.critics.base import CriticError
+    from vias.methods.vis import DemonstrationError
     from vias.train.loop import train
 
     config = config_from_args(args)
     try:
         result = train(config, args.out, quiet=args.quiet)
-    except (RunFolderError, CriticError) as error:
+    except (RunFolderError, CriticError, DemonstrationError) as error:
         raise UsageError(str(error)) from None
     final = result.metrics[-1] if result.metrics else {}
     if not args.quiet and final:

@@ -20,6 +20,10 @@ from vias.critics.oracle import PlannerContext
 from vias.home.env import HouseholdEnv
 
 
+class DemonstrationError(ValueError):
+    """A demonstration file that cannot be replayed (names the file and line)."""
+
+
 @dataclass
 class Sample:
     """One observation with its admissible actions (texts and id triples)."""
@@ -88,7 +92,7 @@ def collect_demos(env: HouseholdEnv, path: str | Path, count: int) -> list[Sampl
             demo = json.loads(line)
             seed, actions = int(demo["instance_seed"]), list(demo["actions"])
         except (ValueError, KeyError, TypeError):
-            raise ValueError(
+            raise DemonstrationError(
                 f'{path}:{number}: expected {{"instance_seed": N, "actions": [...]}}'
             ) from None
         observation, info = env.reset(options={"instance_seed": seed})
@@ -96,7 +100,7 @@ def collect_demos(env: HouseholdEnv, path: str | Path, count: int) -> list[Sampl
             if observation not in samples:
                 samples[observation] = Sample(critic_query(env, observation), env.admissible_ids)
             if action not in info["admissible"]:
-                raise ValueError(f"{path}:{number}: {action!r} is not admissible there")
+                raise DemonstrationError(f"{path}:{number}: {action!r} is not admissible there")
             observation, _, terminated, truncated, info = env.step(action)
             if terminated or truncated:
                 break

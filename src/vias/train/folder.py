@@ -51,7 +51,6 @@ class RunFolder:
         self.metrics_path = self.path / "metrics.csv"
         self.checkpoint_path = self.path / CHECKPOINT_NAME
         self.result_path = self.path / "result.json"
-        self.critic_path = self.path / "critic.json"
         self.events_path = self.path / "events"
 
     @property

@@ -40,6 +40,16 @@ from vias.train.evaluate import evaluate
 from vias.train.folder import RunFolder
 
 RECENT_EPISODES = 100
+TENSORBOARD_TAGS = {
+    "eval/success_rate": "success_rate",
+    "eval/mean_return": "mean_return",
+    "eval/mean_length": "mean_length",
+    "train/loss": "loss",
+    "train/mean_q": "mean_q",
+    "train/success_rate": "train_success_rate",
+    "critic/queries": "critic_queries",
+    "critic/failures": "critic_failures",
+}
 
 
 @dataclass
@@ -100,8 +110,7 @@ class Trainer:
             offline=self.config.critic_offline,
             gamma=self.config.agent.gamma,
             seed=self.config.seed,
-        )
-        critic.check()
+        )  # checks the critic: an unreachable server or a missing key fails here
         return critic
 
     # -- the run ---------------------------------------------------------------------------
@@ -128,6 +137,7 @@ class Trainer:
                 "episodes": self.episodes,
                 "final": self.rows[-1],
                 "critic": critic_stats,
+                "critic_config": None if self.critic is None else self.critic.config(),
                 "vis": self.vis_summary,
                 "wall_time": time.perf_counter() - self.started,
             },
@@ -309,15 +319,9 @@ class Trainer:
             )
         self.rows.append(row)
         self.folder.write_metrics(self.rows)
-        for name in ("success_rate", "mean_return", "mean_length", "loss", "mean_q"):
+        for tag, name in TENSORBOARD_TAGS.items():
             if row.get(name) is not None:
-                self.writer.add_scalar(
-                    f"eval/{name}"
-                    if name.startswith(("succ", "mean_r", "mean_l"))
-                    else f"train/{name}",
-                    row[name],
-                    self.step,
-                )
+                self.writer.add_scalar(tag, row[name], self.step)
         progress = getattr(self, "progress", None)
         if progress is not None:
             progress.set_postfix(success=f"{result.success_rate:.2f}", refresh=False)

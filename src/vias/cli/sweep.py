@@ -1,0 +1,175 @@
+"""`vias sweep`: run a grid of task x method x critic x seed, skipping what has finished."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from vias.cli import UsageError
+
+EPILOG = """\
+examples:
+  vias sweep --tasks all --methods paper --critics minilm --seeds 0-9 --steps 20000 --out runs/
+  vias sweep --config ablation-beta --out runs/          # a shipped config: runs/ablation-beta/
+  vias sweep --config my-sweep.yaml --out runs/ --backend ray --address auto
+
+Run folders: OUT/[NAME/][VARIANT/]TASK/METHOD/CRITIC/seedN (CRITIC 'none' for TDQN).
+A rerun skips finished runs and resumes interrupted ones. The resolved grid goes to
+OUT/[NAME/]sweep.json, one line per finished or failed run to sweep-log.jsonl.
+"""
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "sweep",
+        help="run task x method x critic x seed (local processes or Ray)",
+        description="Run every run of a grid that has not finished, one process per run.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    grid = parser.add_argument_group("the grid (flags override the --config file)")
+    grid.add_argument("--config", help="a TOML or YAML sweep file, or a shipped config name "
+                      "(see --list-configs)")
+    grid.add_argument("--tasks", help="'all' or a comma list (default: all)")
+    grid.add_argument("--methods", help="'all', 'paper' or a comma list (default: paper)")
+    grid.add_argument("--critics", help="comma list of critic specs (default: minilm)")
+    grid.add_argument("--seeds", help="e.g. 0-9 or 0,2,5-7 (default: 0-9)")
+    grid.add_argument("--steps", help="environment steps per run (default: 20000)")
+    grid.add_argument("--set", dest="overrides", action="append", default=[],
+                      metavar="FIELD=VALUE",
+                      help="a RunConfig / AgentConfig / ShapingConfig field for every run "
+                      "(repeatable), e.g. --set eval_every=500")
+    grid.add_argument("--vary", action="append", default=[], metavar="FIELD=V1,V2",
+                      help="one run per value of a field (repeatable: every combination)")
+    grid.add_argument("--baselines", help="methods run once without the --vary values")
+    grid.add_argument("--name", help="put the runs under OUT/NAME/")
+    run = parser.add_argument_group("running")
+    run.add_argument("--out", help="the folder of the runs (required unless --list-configs)")
+    run.add_argument("--workers", type=int, help="runs at a time (default: the CPU count; "
+                     "with ray: the cluster's CPUs)")
+    run.add_argument("--backend", choices=("local", "ray"), default="local",
+                     help="local process pool (default) or Ray")
+    run.add_argument("--address", help="ray: the cluster address (default: a local instance)")
+    run.add_argument("--dry-run", action="store_true",
+                     help="list the runs and what a sweep would do with each, run nothing")
+    run.add_argument("--quiet", action="store_true", help="print the summary only")
+    run.add_argument("--list-configs", action="store_true",
+                     help="list the sweep configs that ship with vias")
+    parser.set_defaults(func=run_command)
+
+
+def parse_assignment(text: str) -> tuple[str, str]:
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise UsageError(f"expected FIELD=VALUE, got {text!r}")
+    return name.strip(), value.strip()
+
+
+def parse_value(text: str):
+    import yaml
+
+    try:
+        return yaml.safe_load(text) if text else ""
+    except yaml.YAMLError:
+        return text
+
+
+def spec_from_args(args):
+    """The SweepSpec of the command line (and its --config file): (spec, file path)."""
+    from vias.experiments.grid import SweepError, SweepSpec, read_sweep_file, resolve_config_path
+
+    try:
+        data: dict = {}
+        path = None
+        if args.config:
+            path = resolve_config_path(args.config)
+            data = read_sweep_file(path)
+        for key in ("tasks", "methods", "critics", "seeds", "steps", "baselines", "name"):
+            value = getattr(args, key)
+            if value is not None:
+                data[key] = value
+        if args.overrides:
+            overrides = dict(data.get("overrides") or {})
+            for text in args.overrides:
+                name, value = parse_assignment(text)
+                overrides[name] = parse_value(value)
+            data["overrides"] = overrides
+        if args.vary:
+            vary = dict(data.get("vary") or {})
+            for text in args.vary:
+                name, value = parse_assignment(text)
+                vary[name] = [parse_value(v.strip()) for v in value.split(",") if v.strip()]
+            data["vary"] = vary
+        spec = SweepSpec.from_dict(data)
+    except SweepError as error:
+        raise UsageError(str(error)) from None
+    return spec, path
+
+
+def printer(quiet: bool):
+    def show(event) -> None:
+        if quiet:
+            return
+        print(event.line(), flush=True)
+
+    return show
+
+
+def run_command(args) -> int:
+    from vias.experiments.grid import shipped_configs
+    from vias.experiments.sweep import run_sweep, sweep_root
+
+    if args.list_configs:
+        for name, path in shipped_configs().items():
+            print(f"{name:<28} {path}")
+        return 0
+    if not args.out:
+        raise UsageError("--out is required")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError("--workers must be >= 1")
+    spec, path = spec_from_args(args)
+    runs = spec.expand()
+    root = sweep_root(spec, args.out)
+    if args.dry_run:
+        return _dry_run(spec, runs, root)
+    if args.backend == "ray":
+        from vias.experiments.sweep import import_ray
+
+        try:
+            import_ray()
+        except RuntimeError as error:
+            raise UsageError(str(error)) from None
+    if not args.quiet:
+        print(f"sweep: {len(runs)} run(s) under {root} ({args.backend})", flush=True)
+    summary = run_sweep(
+        spec,
+        args.out,
+        workers=args.workers,
+        backend=args.backend,
+        address=args.address,
+        progress=printer(args.quiet),
+        command=spec.command(args.out),
+        config_file=str(path) if path else None,
+    )
+    print(summary.line())
+    for run_path, error in summary.failed.items():
+        print(f"  failed: {run_path}: {error}", file=sys.stderr)
+    if summary.failed:
+        print(f"  (tracebacks in {root / 'sweep-log.jsonl'})", file=sys.stderr)
+    return 0 if summary.ok else 1
+
+
+def _dry_run(spec, runs, root) -> int:
+    from vias.train.folder import RunFolder
+
+    counts = {"finished": 0, "resume": 0, "new": 0}
+    for run in runs:
+        folder = RunFolder(root / run.path)
+        state = ("finished" if folder.finished else
+                 "resume" if folder.checkpoint_path.is_file() else "new")
+        counts[state] += 1
+        print(f"{state:<9} {run.path}")
+    print(f"{len(runs)} run(s) under {root}: {counts['finished']} finished, {counts['resume']} "
+          f"to resume, {counts['new']} to start")
+    print(spec.command(root if not spec.name else root.parent))
+    return 0

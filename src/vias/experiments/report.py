@@ -1,0 +1,592 @@
+"""The report of a folder of runs: the paper's Figure 2 and Table 2, sample efficiency, costs.
+
+    result = write_report("runs/", "report/")
+
+writes into ``report/``:
+
+- ``figure2.png`` / ``.svg``: one panel per task, success rate against environment steps,
+  mean over seeds with a 95% bootstrap band over seeds, one line per method, LLM-greedy as a
+  dashed horizontal reference. A folder whose runs differ by critic or by a varied setting
+  (an ablation sweep) gets ``ablation.png`` / ``.svg`` instead, one line per variant;
+- ``report.md`` and a self-contained ``report.html`` (figures embedded as PNG): the
+  figures; Table 2 (final success of TDQN+VIAS by critic and task, next to the paper's
+  numbers, which are marked as the paper's); sample efficiency per task and method (success
+  at step 0, steps to 0.5 and 0.9 on the mean curve, normalised area under the curve, final
+  success, steps to 0.9 relative to TDQN's); critic usage (queries, cache hit rate,
+  failures, tokens, cost); the runs the sweeps expected that are missing or unfinished;
+  the commands (from ``sweep.json``); the versions and the machine;
+- ``summary.json``: the same numbers for programs.
+
+A sub-folder holding its own ``sweep.json`` (an ablation sweep run with ``name``, e.g.
+``runs/ablation-beta/``) becomes a section of its own, with figures prefixed by its name.
+Only finished runs enter the figures and tables unless ``include_unfinished``.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as dt
+import html
+import json
+import os
+import platform
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vias.experiments.analysis import (
+    THRESHOLDS,
+    Aggregate,
+    Run,
+    critic_label,
+    group_runs,
+    load_runs,
+    ratio_to_tdqn,
+)
+from vias.experiments.grid import safe_name, variant_title
+from vias.experiments.sweep import (
+    SWEEP_FILE,
+    expected_runs,
+    read_log,
+    read_sweep_record,
+)
+from vias.home.tasks import TASKS
+from vias.methods import METHODS
+
+# The paper's Table 2: success rates of TDQN+VIAS with three LLMs (mean +- std).
+PAPER_TABLE2: dict[str, dict[str, tuple[float, float]]] = {
+    "GPT-4o": {"setup-table": (1.00, 0.00), "prepare-food": (0.99, 0.01),
+               "turn-on-tv": (0.91, 0.09)},
+    "Gemini-2.0": {"setup-table": (1.00, 0.00), "prepare-food": (1.00, 0.00),
+                   "turn-on-tv": (0.96, 0.06)},
+    "Claude-3.5": {"setup-table": (1.00, 0.00), "prepare-food": (0.95, 0.06),
+                   "turn-on-tv": (0.94, 0.07)},
+}
+PAPER_MARK = "(paper)"
+METHOD_COLORS = {
+    "tdqn": "#7f7f7f",
+    "tdqn-rs": "#ff7f0e",
+    "tdqn-vis": "#2ca02c",
+    "tdqn-vas": "#9467bd",
+    "tdqn-vias": "#d62728",
+    "tdqn-vias-rs": "#8c564b",
+    "llm-greedy": "#1f77b4",
+}
+NOT_REACHED = "not reached"
+
+
+# -- document blocks, rendered to Markdown and HTML -------------------------------------
+@dataclass
+class Table:
+    headers: list[str]
+    rows: list[list[str]]
+
+
+@dataclass
+class FigureRef:
+    png: Path
+    svg: Path
+    caption: str
+
+
+Block = tuple[str, Any]  # ("h1"|"h2"|"h3"|"p"|"code"|"list", text or items) or ("table", Table)
+
+
+def text_table(table: Table) -> str:
+    """A plain-text table for the terminal."""
+    widths = [len(h) for h in table.headers]
+    for row in table.rows:
+        widths = [max(w, len(c)) for w, c in zip(widths, row, strict=True)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(table.headers, widths, strict=True))]
+    lines.append("  ".join("-" * w for w in widths))
+    for row in table.rows:
+        lines.append("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)))
+    return "\n".join(lines)
+
+
+def _md_cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def to_markdown(blocks: Sequence[Block]) -> str:
+    out: list[str] = []
+    for kind, content in blocks:
+        if kind in ("h1", "h2", "h3"):
+            out.append("#" * int(kind[1]) + " " + content)
+        elif kind == "p":
+            out.append(content)
+        elif kind == "code":
+            out.append("```\n" + content + "\n```")
+        elif kind == "list":
+            out.append("\n".join(f"- {item}" for item in content) if content else "- (none)")
+        elif kind == "table":
+            rows = [content.headers, ["---"] * len(content.headers), *content.rows]
+            out.append("\n".join("| " + " | ".join(_md_cell(c) for c in row) + " |"
+                                 for row in rows))
+        elif kind == "figure":
+            out.append(f"![{content.caption}]({content.png.name})\n\n*{content.caption}* "
+                       f"([SVG]({content.svg.name}))")
+    return "\n\n".join(out) + "\n"
+
+
+HTML_STYLE = """
+body { font-family: system-ui, sans-serif; max-width: 1200px; margin: 2em auto; padding: 0 1em;
+       color: #222; }
+table { border-collapse: collapse; margin: 1em 0; font-size: 0.92em; }
+th, td { border: 1px solid #ccc; padding: 0.3em 0.6em; text-align: left; }
+th { background: #f3f3f3; }
+td.paper, th.paper { background: #fff6e0; }
+pre { background: #f6f6f6; padding: 0.8em; overflow-x: auto; }
+figure { margin: 1em 0; } img { max-width: 100%; }
+figcaption { font-style: italic; color: #555; }
+"""
+
+
+def to_html(blocks: Sequence[Block], title: str) -> str:
+    e = html.escape
+    out = ["<!DOCTYPE html>", "<html lang='en'><head><meta charset='utf-8'>",
+           f"<title>{e(title)}</title><style>{HTML_STYLE}</style></head><body>"]
+    for kind, content in blocks:
+        if kind in ("h1", "h2", "h3"):
+            out.append(f"<{kind}>{e(content)}</{kind}>")
+        elif kind == "p":
+            out.append(f"<p>{e(content)}</p>")
+        elif kind == "code":
+            out.append(f"<pre><code>{e(content)}</code></pre>")
+        elif kind == "list":
+            items = "".join(f"<li>{e(item)}</li>" for item in content) or "<li>(none)</li>"
+            out.append(f"<ul>{items}</ul>")
+        elif kind == "table":
+            paper = [PAPER_MARK in h for h in content.headers]
+            head = "".join(f"<th{' class=paper' if p else ''}>{e(h)}</th>"
+                           for h, p in zip(content.headers, paper, strict=True))
+            body = "".join(
+                "<tr>" + "".join(f"<td{' class=paper' if p else ''}>{e(c)}</td>"
+                                 for c, p in zip(row, paper, strict=True)) + "</tr>"
+                for row in content.rows
+            )
+            out.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+        elif kind == "figure":
+            data = base64.b64encode(content.png.read_bytes()).decode("ascii")
+            out.append(f"<figure><img alt='{e(content.caption)}' "
+                       f"src='data:image/png;base64,{data}'>"
+                       f"<figcaption>{e(content.caption)}</figcaption></figure>")
+    out.append("</body></html>")
+    return "\n".join(out) + "\n"
+
+
+# -- sections ---------------------------------------------------------------------------
+@dataclass
+class Section:
+    title: str
+    root: Path
+    prefix: str  # figure file prefix ("" for the top folder)
+    runs: list[Run]  # the runs that enter the figures and tables
+    all_runs: list[Run]
+    record: dict[str, Any] | None
+    groups: list[Aggregate] = field(default_factory=list)
+
+    @property
+    def tasks(self) -> list[str]:
+        present = {g.task for g in self.groups}
+        return [t for t in TASKS if t in present] + sorted(present - set(TASKS))
+
+    @property
+    def is_ablation(self) -> bool:
+        critics = {g.critic for g in self.groups if g.critic is not None and not g.is_reference}
+        return len(critics) > 1 or any(g.variant for g in self.groups)
+
+
+def find_sections(root: Path, include_unfinished: bool) -> list[Section]:
+    nested = sorted(p.parent for p in root.rglob(SWEEP_FILE) if p.parent != root)
+    roots = [root, *nested]
+    sections = []
+    for index, section_root in enumerate(roots):
+        inner = [p for p in nested if p != section_root and section_root in p.parents]
+        runs = load_runs(section_root, exclude=inner)
+        record = read_sweep_record(section_root)
+        if index and not runs and record is None:
+            continue
+        if index == 0 and not runs and record is None and nested:
+            continue
+        relative = section_root.relative_to(root).as_posix()
+        title = "Runs" if index == 0 else f"Sweep {relative}"
+        if record and record["sweeps"] and record["sweeps"][-1].get("grid", {}).get("name"):
+            title = f"Sweep {record['sweeps'][-1]['grid']['name']}"
+        used = [r for r in runs if r.finished or (include_unfinished and len(r.steps))]
+        section = Section(title, section_root, "" if index == 0 else safe_name(relative) + "-",
+                          used, runs, record)
+        section.groups = group_runs(used)
+        sections.append(section)
+    return sections
+
+
+# -- figures ----------------------------------------------------------------------------
+def _line_colors(groups: Sequence[Aggregate], by_method: bool) -> dict[int, str]:
+    if by_method:
+        return {id(g): METHOD_COLORS.get(g.method, "#333333") for g in groups}
+    import matplotlib
+
+    palette = matplotlib.colormaps["tab10"].colors
+    labels: dict[str, str] = {}
+    colors = {}
+    for group in groups:
+        key = _ablation_key(group)
+        if key not in labels:
+            labels[key] = matplotlib.colors.to_hex(palette[len(labels) % len(palette)])
+        colors[id(group)] = labels[key]
+    return colors
+
+
+def _ablation_key(group: Aggregate) -> str:
+    return f"{group.method}|{group.critic}|{json.dumps(group.variant, default=str)}"
+
+
+def draw_figure(section: Section, stem: Path, title: str) -> FigureRef:
+    """One panel per task, success vs steps with the bootstrap band; PNG and SVG."""
+    from matplotlib.figure import Figure
+
+    tasks = section.tasks or ["(no runs)"]
+    figure = Figure(figsize=(max(6.0, 4.6 * len(tasks)), 4.3), layout="constrained")
+    axes = figure.subplots(1, len(tasks), squeeze=False)[0]
+    colors = _line_colors(section.groups, by_method=not section.is_ablation)
+    x_max = max((float(g.steps[-1]) for g in section.groups if len(g.steps)), default=1.0)
+    x_max = max(x_max, 1.0)
+    handles: dict[str, Any] = {}
+    for axis, task in zip(axes, tasks, strict=True):
+        for group in (g for g in section.groups if g.task == task and len(g.mean)):
+            color = colors[id(group)]
+            label = group.label if section.is_ablation else _method_label(group)
+            if group.is_reference:
+                line = axis.axhline(float(group.mean.mean()), color=color, linestyle="--",
+                                    linewidth=1.5, label=label)
+            else:
+                (line,) = axis.plot(group.steps, group.mean, color=color, linewidth=1.8,
+                                    label=label, marker="o" if len(group.steps) < 3 else None)
+                if len(group.runs) > 1:
+                    axis.fill_between(group.steps, group.low, group.high, color=color,
+                                      alpha=0.18, linewidth=0)
+            handles.setdefault(label, line)
+        axis.set_title(TASKS[task].title if task in TASKS else task)
+        axis.set_xlim(0, x_max)
+        axis.set_ylim(-0.03, 1.03)
+        axis.set_xlabel("environment steps")
+        axis.grid(alpha=0.3)
+    axes[0].set_ylabel("success rate")
+    if handles:
+        figure.legend(list(handles.values()), list(handles), loc="outside lower center",
+                      ncols=min(len(handles), 4), frameon=False)
+    figure.suptitle(title, fontsize=11)
+    png, svg = stem.with_suffix(".png"), stem.with_suffix(".svg")
+    figure.savefig(png, dpi=110)
+    figure.savefig(svg)
+    return FigureRef(png, svg, " ".join(title.split()))
+
+
+def _method_label(group: Aggregate) -> str:
+    title = METHODS[group.method].title if group.method in METHODS else group.method
+    return title
+
+
+# -- tables -----------------------------------------------------------------------------
+def _fmt(value: float | None, digits: int = 2) -> str:
+    return "—" if value is None else f"{value:.{digits}f}"
+
+
+def _fmt_steps(value: float | None) -> str:
+    return NOT_REACHED if value is None else str(round(value))
+
+
+def _mean_std(group: Aggregate) -> str:
+    if group.final_mean is None:
+        return "—"
+    return f"{group.final_mean:.2f} ± {group.final_std:.2f} (n={len(group.finals)})"
+
+
+def table2(section: Section) -> Table | None:
+    vias = [g for g in section.groups if g.method == "tdqn-vias"]
+    columns: list[tuple[str, list[Aggregate]]] = []
+    for group in vias:
+        name = critic_label(group.critic)
+        if group.variant:
+            name += f" ({variant_title(group.variant)})"
+        for label, members in columns:
+            if label == name:
+                members.append(group)
+                break
+        else:
+            columns.append((name, [group]))
+    headers = ["task", *(label for label, _ in columns),
+               *(f"{llm} {PAPER_MARK}" for llm in PAPER_TABLE2)]
+    rows = []
+    tasks = list(TASKS)
+    for task in tasks:
+        row = [TASKS[task].title]
+        for _, members in columns:
+            match = [g for g in members if g.task == task]
+            row.append(_mean_std(match[0]) if match else "—")
+        for numbers in PAPER_TABLE2.values():
+            mean, std = numbers[task]
+            row.append(f"{mean:.2f} ± {std:.2f}")
+        rows.append(row)
+    return Table(headers, rows)
+
+
+def sample_efficiency(section: Section) -> Table:
+    ratios = ratio_to_tdqn(section.groups, 0.9)
+    headers = ["task", "method", "critic", "seeds", "success at 0",
+               *(f"steps to {level}" for level in THRESHOLDS), "AUC", "final success",
+               "steps to 0.9 / TDQN"]
+    if any(g.variant for g in section.groups):
+        headers.insert(3, "variant")
+    rows = []
+    for group in section.groups:
+        row = [
+            TASKS[group.task].title if group.task in TASKS else group.task,
+            _method_label(group),
+            critic_label(group.critic),
+            str(len(group.runs)),
+            _fmt(group.success_at_zero),
+            *(_fmt_steps(group.steps_to(level)) if not group.is_reference else "—"
+              for level in THRESHOLDS),
+            _fmt(group.auc),
+            _mean_std(group),
+            ratios[id(group)],
+        ]
+        if "variant" in headers:
+            row.insert(3, variant_title(group.variant) or "—")
+        rows.append(row)
+    return Table(headers, rows)
+
+
+def critic_usage(section: Section) -> Table:
+    headers = ["task", "method", "critic", "runs", "queries", "cache hit rate", "failures",
+               "tokens", "cost (USD)"]
+    rows = []
+    for group in section.groups:
+        if group.critic is None:
+            continue
+        usage = group.critic_usage()
+        queries = usage["queries"]
+        rows.append([
+            TASKS[group.task].title if group.task in TASKS else group.task,
+            group.label.split(" [")[0],
+            critic_label(group.critic),
+            str(len(group.runs)),
+            str(int(queries)),
+            f"{usage['hits'] / queries:.1%}" if queries else "—",
+            str(int(usage["failures"])),
+            str(int(usage["tokens"])),
+            f"{usage['cost_usd']:.4f}",
+        ])
+    return Table(headers, rows)
+
+
+def missing_runs(section: Section) -> list[str]:
+    """Expected runs (sweep.json) that are absent or unfinished, with what is known."""
+    expected = expected_runs(section.root)
+    log = read_log(section.root)
+    by_path = {run.relpath: run for run in section.all_runs}
+    missing = []
+    for entry in expected:
+        path = entry["path"]
+        run = by_path.get(path)
+        if run is not None and run.finished:
+            continue
+        last = log.get(path, {})
+        if last.get("status") == "failed":
+            state = f"failed: {last.get('error')}"
+        elif run is None:
+            state = "not started"
+        else:
+            step = int(run.steps[-1]) if len(run.steps) else 0
+            state = f"unfinished (last evaluation at step {step} of {run.config.steps})"
+        missing.append(f"{path}: {state}")
+    return missing
+
+
+# -- the whole report ---------------------------------------------------------------------
+@dataclass
+class ReportResult:
+    out: Path
+    markdown: Path
+    html: Path
+    summary_path: Path
+    figures: list[FigureRef]
+    summary: dict[str, Any]
+    efficiency: list[Table]
+
+    def efficiency_text(self) -> str:
+        return "\n\n".join(text_table(t) for t in self.efficiency)
+
+
+def environment() -> dict[str, str]:
+    import matplotlib
+    import torch
+
+    from vias import __version__
+
+    return {
+        "vias": __version__,
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "matplotlib": matplotlib.__version__,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "machine": platform.machine() or "unknown",
+        "processor": platform.processor() or "unknown",
+        "cpus": str(os.cpu_count()),
+    }
+
+
+def _commands(section: Section) -> list[str]:
+    commands = []
+    for sweep in (section.record or {}).get("sweeps", []):
+        command = sweep.get("command")
+        if command and command not in commands:
+            commands.append(command)
+        if sweep.get("config_file"):
+            note = f"# grid read from {sweep['config_file']}"
+            if note not in commands:
+                commands.append(note)
+    return commands
+
+
+def _group_summary(group: Aggregate, ratio: str) -> dict[str, Any]:
+    return {
+        "task": group.task,
+        "method": group.method,
+        "critic": group.critic,
+        "variant": dict(group.variant),
+        "label": group.label,
+        "seeds": group.seeds,
+        "steps": group.steps.tolist(),
+        "mean": group.mean.tolist(),
+        "low": group.low.tolist(),
+        "high": group.high.tolist(),
+        "success_at_zero": group.success_at_zero,
+        "steps_to": {str(level): group.steps_to(level) for level in THRESHOLDS},
+        "auc": group.auc,
+        "final_mean": group.final_mean,
+        "final_std": group.final_std,
+        "ratio_to_tdqn_0.9": ratio,
+        "critic_usage": group.critic_usage() if group.critic else None,
+    }
+
+
+def write_report(
+    root: str | Path,
+    out: str | Path,
+    *,
+    include_unfinished: bool = False,
+    command: str | None = None,
+    extra_commands: Sequence[str] = (),
+) -> ReportResult:
+    root, out = Path(root), Path(out)
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root} is not a folder of runs")
+    out.mkdir(parents=True, exist_ok=True)
+    sections = find_sections(root, include_unfinished)
+    env = environment()
+    blocks: list[Block] = [("h1", f"vias report: {root}")]
+    blocks.append(("p", f"Generated {dt.datetime.now().astimezone().isoformat(timespec='seconds')}"
+                        f" from the run folders under {root}. Success rates are greedy "
+                        "evaluations on held-out test instances; curves are means over seeds "
+                        "with 95% bootstrap confidence bands (seeds resampled)."))
+    figures: list[FigureRef] = []
+    efficiency: list[Table] = []
+    summary: dict[str, Any] = {"root": str(root), "environment": env, "sections": []}
+    if not sections:
+        blocks.append(("p", "No runs found."))
+    for section in sections:
+        finished = sum(r.finished for r in section.all_runs)
+        blocks.append(("h2", section.title))
+        blocks.append(("p", f"Folder {section.root}: {len(section.all_runs)} run folder(s), "
+                            f"{finished} finished; {len(section.runs)} in the figures and "
+                            "tables."))
+        if section.groups:
+            stem = out / f"{section.prefix}{'ablation' if section.is_ablation else 'figure2'}"
+            critics = sorted({g.critic for g in section.groups if g.critic})
+            if section.is_ablation:
+                title = "Success rate by variant\n(mean over seeds, 95% bootstrap CI)"
+            else:
+                critic_text = f", critic {critics[0]}" if critics else ""
+                title = (f"Figure 2: success rate vs environment steps{critic_text}\n"
+                         "(mean over seeds, 95% bootstrap CI)")
+            figure = draw_figure(section, stem, title)
+            figures.append(figure)
+            blocks.append(("figure", figure))
+        table = table2(section)
+        if table is not None and any(g.method == "tdqn-vias" for g in section.groups):
+            blocks.append(("h3", "Table 2: final success rate of TDQN+VIAS by critic"))
+            blocks.append(("p", f"Mean ± std over seeds of the success rate at the last "
+                                f"evaluation. Columns marked {PAPER_MARK} are the numbers the "
+                                "paper reports for GPT-4o, Gemini-2.0 and Claude-3.5 (its "
+                                "Table 2), not results of these runs. Critics that are not "
+                                "language models (the planner oracle) are labelled so."))
+            blocks.append(("table", table))
+        efficiency_table = sample_efficiency(section)
+        if efficiency_table.rows:
+            efficiency.append(efficiency_table)
+            blocks.append(("h3", "Sample efficiency"))
+            blocks.append(("p", "Steps to a level: the first evaluation step at which the "
+                                "mean curve over seeds reaches it. AUC: area under the mean "
+                                "success curve divided by the step range (1 = solved from "
+                                "the start). Last column: steps to 0.9 divided by TDQN's on "
+                                "the same task ('< r' when TDQN never reached 0.9: r uses its "
+                                "last evaluation step)."))
+            blocks.append(("table", efficiency_table))
+        usage = critic_usage(section)
+        if usage.rows:
+            blocks.append(("h3", "Critic usage"))
+            blocks.append(("p", "Totals over the runs of each row; cache hit rate = answers "
+                                "from the persistent cache / queries."))
+            blocks.append(("table", usage))
+        missing = missing_runs(section)
+        blocks.append(("h3", "Missing runs"))
+        if section.record is None:
+            blocks.append(("p", f"No {SWEEP_FILE} here: the expected runs are unknown."))
+        else:
+            expected = len(expected_runs(section.root))
+            blocks.append(("p", f"{len(missing)} of the {expected} expected run(s) "
+                                "are missing or unfinished."))
+            blocks.append(("list", missing))
+        commands = _commands(section)
+        if commands:
+            blocks.append(("h3", "Commands"))
+            blocks.append(("code", "\n".join(commands)))
+        ratios = ratio_to_tdqn(section.groups, 0.9)
+        summary["sections"].append({
+            "title": section.title,
+            "root": str(section.root),
+            "ablation": section.is_ablation,
+            "groups": [_group_summary(g, ratios[id(g)]) for g in section.groups],
+            "table2": {"headers": table.headers, "rows": table.rows} if table else None,
+            "missing": missing,
+            "commands": commands,
+        })
+    blocks.append(("h2", "Reproduce"))
+    report_command = command or f"vias report {root} --out {out}"
+    blocks.append(("code", "\n".join([*extra_commands, report_command])))
+    blocks.append(("h2", "Environment"))
+    blocks.append(("table", Table(["", "value"], [[k, v] for k, v in env.items()])))
+    markdown = out / "report.md"
+    markdown.write_text(to_markdown(blocks), encoding="utf-8")
+    html_path = out / "report.html"
+    html_path.write_text(to_html(blocks, f"vias report: {root}"), encoding="utf-8")
+    summary_path = out / "summary.json"
+    summary_path.write_text(json.dumps(summary, indent=2, default=str) + "\n", encoding="utf-8")
+    return ReportResult(out, markdown, html_path, summary_path, figures, summary, efficiency)
+
+
+__all__ = [
+    "PAPER_TABLE2",
+    "ReportResult",
+    "Table",
+    "environment",
+    "text_table",
+    "write_report",
+]

@@ -1,0 +1,66 @@
+"""``vias reproduce``: the paper's experiment, end to end: sweep, then report.
+
+- ``quick``: TDQN against TDQN+VIAS on Setup Table, 3 seeds, with the embedded critic
+  (minilm), short runs evaluated often, plus LLM-greedy (the critic alone) as a reference:
+  a few minutes on 2 cores. It shows the pipeline and the early-training gap, not the
+  paper's final numbers.
+- full: the paper's Figure 2 grid, 3 tasks x the paper's 5 methods x 10 seeds, 20,000
+  steps, evaluation every 1,000 steps on 10 held-out instances, minilm, plus LLM-greedy.
+
+Both are ordinary sweeps (rerunning skips finished runs and resumes interrupted ones);
+the report goes to ``<out>/report``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from vias.experiments.grid import SweepSpec
+from vias.methods import PAPER_METHODS
+
+QUICK_OUT = "runs/reproduce-quick"
+FULL_OUT = "runs/reproduce"
+QUICK_STEPS = 3000
+QUICK_OVERRIDES = {
+    "eval_every": 500,
+    "eval_episodes": 10,
+    "checkpoint_every": 1000,
+    "vis_observations": 600,
+    "vis_updates": 600,
+}
+
+
+@dataclass
+class Plan:
+    spec: SweepSpec
+    out: Path
+    description: str
+
+
+def quick_plan(out: str | Path | None = None, critic: str = "minilm") -> Plan:
+    spec = SweepSpec.create(
+        tasks="setup-table",
+        methods=["tdqn", "tdqn-vias", "llm-greedy"],
+        critics=critic,
+        seeds="0-2",
+        steps=QUICK_STEPS,
+        overrides=QUICK_OVERRIDES,
+    )
+    return Plan(spec, Path(out or QUICK_OUT),
+                f"quick: TDQN vs TDQN+VIAS on Setup Table, 3 seeds x {QUICK_STEPS} steps, "
+                f"critic {critic}, LLM-greedy as reference")
+
+
+def full_plan(out: str | Path | None = None, critic: str = "minilm") -> Plan:
+    spec = SweepSpec.create(
+        tasks="all",
+        methods=[*PAPER_METHODS, "llm-greedy"],
+        critics=critic,
+        seeds="0-9",
+        steps=20_000,
+        overrides={"eval_every": 1000, "eval_episodes": 10},
+    )
+    return Plan(spec, Path(out or FULL_OUT),
+                f"the paper's grid: 3 tasks x {len(PAPER_METHODS)} methods x 10 seeds x "
+                f"20000 steps, critic {critic}, LLM-greedy as reference")

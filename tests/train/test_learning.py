@@ -1,0 +1,25 @@
+"""Real learning signals, asserted on the evaluation metric (minutes, not seconds)."""
+
+import pytest
+
+from vias.train.config import RunConfig
+from vias.train.loop import train
+
+
+@pytest.mark.slow
+def test_tdqn_learns_setup_table_from_rewards_alone(tmp_path):
+    config = RunConfig(task="setup-table", method="tdqn", steps=6000, eval_every=500, seed=0)
+    rows = train(config, tmp_path / "tdqn", quiet=True).metrics
+    success = [row["success_rate"] for row in rows]
+    assert success[0] == 0.0  # an untrained greedy policy never finishes
+    assert max(success[1:]) >= 0.3, success
+
+
+@pytest.mark.slow
+def test_vis_with_the_exact_oracle_starts_warm(tmp_path):
+    config = RunConfig(task="setup-table", method="tdqn-vis", critic="oracle", steps=0,
+                       eval_episodes=20, seed=0)
+    (row,) = train(config, tmp_path / "vis", quiet=True).metrics
+    assert row["step"] == 0
+    assert row["success_rate"] >= 0.9
+    assert row["mean_length"] <= 1.5 * row["optimal_length"]
