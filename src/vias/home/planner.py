@@ -117,23 +117,54 @@ def _relevant_now(instance: TaskInstance, state: State) -> frozenset[int]:
 def lower_bound(instance: TaskInstance, state: State) -> int:
     """Actions still needed, counted so as never to overestimate (A* stays optimal).
 
-    Each unmet ON/INSIDE goal needs a put, and a grab first unless the object is held;
-    each unmet switch, sit or hold goal needs one action of its own.
+    Each unmet ON/INSIDE goal needs a put, and a grab first unless the object is held; a
+    hold goal needs a grab; a sit goal a sit; a switch goal a switch, and a plug-in first
+    when the appliance is unplugged. Besides, every place the agent must stand at (where a
+    goal object lies, the destination, the sofa, an unplugged tv) needs a walk of its own
+    unless the agent stands there already, every other room holding such a place needs a
+    walk to that room, every closed container to take a goal object from needs an open,
+    and a sitting agent that must walk needs to stand up first. All these actions are
+    distinct, so their count is a lower bound.
     """
-    needed = 0
     world = instance.world
+    needed = 0
+    places: set[int] = set()
+    rooms: set[int] = set()
+    opens: set[int] = set()
+
+    def fetch(obj: int) -> None:
+        relation, holder = world.location(state, obj)
+        places.add(world.anchor_of(state, obj))
+        if relation == "INSIDE" and holder in world.has["CAN_OPEN"] and holder not in state.opened:
+            opens.add(holder)
+
     for predicate in instance.goal:
         if predicate.holds(world, state):
             continue
-        if predicate.kind in ("ON", "INSIDE"):
-            needed += 1 if predicate.obj in state.held else 2
-        elif predicate.kind == "HOLDS":
+        kind, obj = predicate.kind, predicate.obj
+        if kind in ("ON", "INSIDE"):
             needed += 1
-        elif predicate.kind == "SITTING":
-            needed += 1 if state.anchor == predicate.obj else 2
-        else:
+            places.add(predicate.target)
+            if obj not in state.held:
+                needed += 1
+                fetch(obj)
+        elif kind == "HOLDS":
             needed += 1
-    return needed
+            fetch(obj)
+        elif kind == "SITTING":
+            needed += 1
+            places.add(obj)
+        else:  # SWITCHED_ON
+            needed += 1
+            rooms.add(world.room_of(state, obj))
+            if obj in state.unplugged:
+                needed += 1
+                places.add(obj)
+    walks = places - {state.anchor}
+    rooms |= {world.room_of(state, place) for place in places}
+    rooms.discard(state.room)
+    stand_up = 1 if state.sitting != NO_OBJECT and (walks or rooms) else 0
+    return needed + len(walks) + len(rooms) + len(opens) + stand_up
 
 
 def plan_length(instance: TaskInstance, state: State | None = None) -> int | None:
