@@ -4,12 +4,13 @@ A task samples *instances*: goal predicates, the goal in words, an initial scene
 agent's start room, all from one seed. Splits are disjoint twice over: train and test
 instances come from different home seeds, and every *combination* (the goal objects, where
 each starts, the task's other variations such as an unplugged tv, and the agent's start
-room, and which other props the home holds) belongs to exactly one split, by a stable
-hash of the combination. Test instances therefore show combinations never seen in
-training, in homes never seen in training. A single object-and-place pair (a plate in the
-kitchencabinet) does occur in both splits, within different combinations: an agent cannot
-know where an object hides behind closed doors unless it has met that place for that
-object before.
+room) belongs to exactly one split, by a stable hash of the combination. Test instances
+of two-object goals therefore pair objects and places in ways never seen in training, in
+homes never seen in training. A goal with one thing to fetch also counts its home's other
+props in its combination, so that every single object-and-place pair (a plate in the
+kitchencabinet) occurs in training: an agent cannot know where an object hides behind
+closed doors unless it has met that place for that object before. On a loaded VirtualHome
+scene the two splits differ only by the seeds of their instances.
 
 On a loaded VirtualHome scene the task picks its objects among the scene's own
 instances; the interactive objects are then the task's objects, the furniture holding
@@ -107,14 +108,23 @@ class TaskInstance:
         }
 
 
-def _combination(parts: list[str], instance: TaskInstance) -> str:
+def _combination(parts: list[str], instance: TaskInstance, single: bool) -> str:
     """The combination an instance stands for: each goal object and where it starts, the
-    task's other variations, the room the agent starts in, and the other props of the home."""
+    task's other variations and the room the agent starts in.
+
+    A goal with one object to fetch (``single``) also counts the other props of its home:
+    holding out a lone object-and-place pair would ask the agent to find an object in a
+    place it has never seen it kept, which no amount of training teaches; its test
+    instances are new by their homes instead.
+    """
     world = instance.world
-    start = world.names[instance.initial.room]
-    goal_objects = {p.obj for p in instance.goal}
-    props = sorted(world.classes[m] for m in world.movables if m not in goal_objects)
-    return "|".join([*sorted(parts), f"start@{start}", "props@" + ",".join(props)])
+    key = [*sorted(parts), f"start@{world.names[instance.initial.room]}"]
+    if single:
+        goal_objects = {p.obj for p in instance.goal}
+        key.append("props@" + ",".join(
+            sorted(world.classes[m] for m in world.movables if m not in goal_objects)
+        ))
+    return "|".join(key)
 
 
 def _is_test_combination(key: str) -> bool:
@@ -169,8 +179,8 @@ class Task:
             if built is None:
                 continue
             instance, combination = built
-            in_other_split = _is_test_combination(combination) != (split == "test")
-            if in_other_split and (scene is None or attempt < MAX_ATTEMPTS // 2):
+            # on a loaded scene the splits differ by the seeds of their instances only
+            if scene is None and _is_test_combination(combination) != (split == "test"):
                 continue
             length = instance.optimal_length
             if length is None:
@@ -251,7 +261,7 @@ class SetupTable(Task):
             keys.append(placed[1])
         goal = [Predicate("ON", obj, table) for obj in objects]
         instance = self._finish_home(rng, home, goal, _put_goal(classes, "kitchentable"))
-        return instance, _combination(keys, instance)
+        return instance, _combination(keys, instance, single=len(keys) == 1)
 
     def _sample_scene(self, rng, scene):
         return _scene_put_task(self, rng, scene, TABLEWARE, (1, 2), "kitchentable")
@@ -280,7 +290,7 @@ class PrepareFood(Task):
             keys.append(placed[1])
         goal = [Predicate("ON", obj, table) for obj in objects]
         instance = self._finish_home(rng, home, goal, _put_goal(classes, "kitchentable"))
-        return instance, _combination(keys, instance)
+        return instance, _combination(keys, instance, single=len(keys) == 1)
 
     def _sample_scene(self, rng, scene):
         return _scene_put_task(self, rng, scene, FOOD + UTENSILS, (2, 3), "kitchentable")
@@ -310,7 +320,9 @@ class TurnOnTV(Task):
             rng, home, goal, text, extra={remote}
         )
         return instance, _combination(
-            [key, "unplugged" if unplugged else "plugged", f"{len(goal)} goals"], instance
+            [key, "unplugged" if unplugged else "plugged", f"{len(goal)} goals"],
+            instance,
+            single=True,  # one thing to fetch: the remote
         )
 
     def _sample_scene(self, rng, scene):
