@@ -26,7 +26,7 @@ class AgentConfig:
     grad_clip_norm: float = 5.0  # max global L2 norm of the gradient, > 0 (inf: no clipping)
     huber_delta: float = 1.0  # Huber loss: quadratic below this |TD|, linear above, > 0
     # --- VIS / VAS (Eq. 3; Eq. 4 as a loss) and TDQN's validity loss ---
-    vas_lambda: float = 1.0  # lambda = beta / alpha of Eq. 4, weight of the (f - Q)^2 term, >= 0
+    vas_lambda: float = 0.1  # lambda = beta / alpha of Eq. 4, weight of the (f - Q)^2 term, >= 0
     beta_schedule: str = "constant"  # "constant" lambda, or "adaptive" (see losses.vas_weights)
     adaptive_tolerance: float = 0.25  # adaptive schedule: |f - y| at which the weight is 1/e, > 0
     critic_fit: str = "action"  # VIS/VAS fit f to "action" Q(o,a) (head mean) or to each of "heads"
