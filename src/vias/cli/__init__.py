@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "sweep",
     "report",
     "serve",
+    "reproduce",
 )
 
 

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from vias.experiments.grid import is_language_model, variant_title
+from vias.home.tasks import TASKS
 from vias.methods import METHODS
 from vias.train.config import RunConfig
 from vias.train.folder import RunFolder
@@ -286,11 +287,12 @@ def group_runs(runs: Iterable[Run]) -> list[Aggregate]:
     for run in runs:
         groups.setdefault(run.key, []).append(run)
     method_order = {name: k for k, name in enumerate(METHODS)}
+    task_order = {name: k for k, name in enumerate(TASKS)}
 
     def order(key):
         task, method, critic, variant = key
-        return (task, method_order.get(method, 99), method, critic or "",
-                json.dumps(variant, default=str))
+        return (task_order.get(task, 99), task, method_order.get(method, 99), method,
+                critic or "", json.dumps(variant, default=str))
 
     return [aggregate(groups[key]) for key in sorted(groups, key=order)]
 

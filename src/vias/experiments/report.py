@@ -278,7 +278,7 @@ def draw_figure(section: Section, stem: Path, title: str) -> FigureRef:
     axes[0].set_ylabel("success rate")
     if handles:
         figure.legend(list(handles.values()), list(handles), loc="outside lower center",
-                      ncols=min(len(handles), 4), frameon=False)
+                      ncols=min(len(handles), 6), frameon=False)
     figure.suptitle(title, fontsize=11)
     png, svg = stem.with_suffix(".png"), stem.with_suffix(".svg")
     figure.savefig(png, dpi=110)
@@ -499,14 +499,14 @@ def write_report(
     figures: list[FigureRef] = []
     efficiency: list[Table] = []
     summary: dict[str, Any] = {"root": str(root), "environment": env, "sections": []}
-    if not sections:
-        blocks.append(("p", "No runs found."))
     for section in sections:
         finished = sum(r.finished for r in section.all_runs)
         blocks.append(("h2", section.title))
         blocks.append(("p", f"Folder {section.root}: {len(section.all_runs)} run folder(s), "
                             f"{finished} finished; {len(section.runs)} in the figures and "
                             "tables."))
+        if not section.all_runs:
+            blocks.append(("p", "No runs found."))
         if section.groups:
             stem = out / f"{section.prefix}{'ablation' if section.is_ablation else 'figure2'}"
             critics = sorted({g.critic for g in section.groups if g.critic})
@@ -519,8 +519,8 @@ def write_report(
             figure = draw_figure(section, stem, title)
             figures.append(figure)
             blocks.append(("figure", figure))
-        table = table2(section)
-        if table is not None and any(g.method == "tdqn-vias" for g in section.groups):
+        table = table2(section) if any(g.method == "tdqn-vias" for g in section.groups) else None
+        if table is not None:
             blocks.append(("h3", "Table 2: final success rate of TDQN+VIAS by critic"))
             blocks.append(("p", f"Mean ± std over seeds of the success rate at the last "
                                 f"evaluation. Columns marked {PAPER_MARK} are the numbers the "

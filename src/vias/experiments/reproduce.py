@@ -21,13 +21,14 @@ from vias.methods import PAPER_METHODS
 
 QUICK_OUT = "runs/reproduce-quick"
 FULL_OUT = "runs/reproduce"
-QUICK_STEPS = 3000
+QUICK_STEPS = 5000
 QUICK_OVERRIDES = {
     "eval_every": 500,
     "eval_episodes": 10,
     "checkpoint_every": 1000,
-    "vis_observations": 600,
-    "vis_updates": 600,
+    # VIS pre-training is most of a short VIAS run's time: a third of the default here
+    "vis_observations": 500,
+    "vis_updates": 500,
 }
 
 

@@ -168,10 +168,11 @@ class _Handler(BaseHTTPRequestHandler):
     def _route(self, method: str) -> None:
         path = urlsplit(self.path).path.rstrip("/") or "/"
         try:
+            if ROUTES.get(path) != method:
+                self._drain()  # keep the connection usable for the next request
             if path not in ROUTES:
                 raise RequestError(404, f"no endpoint {path}: use GET /health or POST /act")
             if ROUTES[path] != method:
-                self._drain()
                 raise RequestError(405, f"{path} takes {ROUTES[path]}, not {method}")
             if path == "/health":
                 self._send(200, {"status": "ok", **self.server.policy.describe()})

@@ -427,7 +427,7 @@ def read_sweep_record(root: str | Path) -> dict[str, Any] | None:
 
 
 def record_sweep(
-    root: Path,
+    root: str | Path,
     spec: SweepSpec,
     runs: Sequence[RunSpec],
     command: str,
@@ -437,6 +437,8 @@ def record_sweep(
     from vias import __version__
     from vias.train.checkpoint import write_text_atomic
 
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
     record = read_sweep_record(root) or {"format": 1, "sweeps": []}
     entry = {
         "grid": spec.to_dict(),

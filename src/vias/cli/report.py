@@ -1,0 +1,44 @@
+"""`vias report`: figures and tables of a folder of runs (the paper's Figure 2 and Table 2)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from vias.cli import UsageError
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "report",
+        help="Figure 2, Table 2, sample efficiency and critic usage of a folder of runs",
+        description="Write report.md, a self-contained report.html, PNG/SVG figures and "
+        "summary.json for the runs under RUNS (sub-folders with their own sweep.json, such "
+        "as ablation sweeps, get sections of their own).",
+    )
+    parser.add_argument("runs", help="a folder of run folders (what `vias sweep --out` made)")
+    parser.add_argument("--out", help="where the report goes (default: RUNS/report)")
+    parser.add_argument("--include-unfinished", action="store_true",
+                        help="use unfinished runs too (their curves so far)")
+    parser.add_argument("--quiet", action="store_true", help="print the report path only")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from vias.experiments.report import write_report
+
+    root = Path(args.runs)
+    if not root.is_dir():
+        raise UsageError(f"{root} is not a folder")
+    out = Path(args.out) if args.out else root / "report"
+    result = write_report(root, out, include_unfinished=args.include_unfinished)
+    if not args.quiet:
+        text = result.efficiency_text()
+        if text:
+            print(text)
+            print()
+        for section in result.summary["sections"]:
+            if section["missing"]:
+                print(f"{section['title']}: {len(section['missing'])} expected run(s) missing "
+                      "or unfinished (listed in the report)")
+    print(f"report: {result.html} (and {result.markdown.name}, figures, summary.json)")
+    return 0

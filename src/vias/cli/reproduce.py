@@ -1,0 +1,61 @@
+"""`vias reproduce`: the paper's experiment end to end (sweep + report)."""
+
+from __future__ import annotations
+
+import time
+
+from vias.cli import UsageError
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "reproduce",
+        help="run the paper's experiment and write its report (--quick: a few minutes)",
+        description="--quick: TDQN vs TDQN+VIAS on Setup Table, 3 seeds, short runs, the "
+        "embedded minilm critic, LLM-greedy as reference (a few minutes on 2 cores). "
+        "Without --quick: the paper's Figure 2 grid (3 tasks x 5 methods x 10 seeds x 20000 "
+        "steps). Reruns skip finished runs and resume interrupted ones.",
+    )
+    parser.add_argument("--quick", action="store_true", help="the few-minute version")
+    parser.add_argument("--out", help="runs folder (default runs/reproduce-quick with "
+                        "--quick, runs/reproduce without)")
+    parser.add_argument("--critic", default="minilm", help="critic spec (default minilm)")
+    parser.add_argument("--workers", type=int, help="runs at a time (default: CPU count)")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local")
+    parser.add_argument("--address", help="ray: cluster address")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from vias.cli.sweep import printer
+    from vias.experiments.grid import SweepError
+    from vias.experiments.report import write_report
+    from vias.experiments.reproduce import full_plan, quick_plan
+    from vias.experiments.sweep import format_duration, run_sweep
+
+    try:
+        plan = (quick_plan if args.quick else full_plan)(args.out, args.critic)
+    except SweepError as error:
+        raise UsageError(str(error)) from None
+    started = time.perf_counter()
+    runs = plan.spec.expand()
+    print(f"reproduce ({plan.description}): {len(runs)} run(s) under {plan.out}", flush=True)
+    command = "vias reproduce" + (" --quick" if args.quick else "") + f" --out {plan.out}"
+    if args.critic != "minilm":
+        command += f" --critic {args.critic}"
+    summary = run_sweep(plan.spec, plan.out, workers=args.workers, backend=args.backend,
+                        address=args.address, progress=printer(args.quiet),
+                        command=plan.spec.command(plan.out))
+    print(summary.line())
+    report = write_report(plan.out, plan.out / "report",
+                          command=f"vias report {plan.out} --out {plan.out / 'report'}",
+                          extra_commands=[command])
+    print()
+    print(report.efficiency_text())
+    print()
+    for run_path, error in summary.failed.items():
+        print(f"failed: {run_path}: {error}")
+    print(f"report: {report.html} ({report.markdown}); total "
+          f"{format_duration(time.perf_counter() - started)}")
+    return 0 if summary.ok else 1

@@ -1,0 +1,166 @@
+"""Reports: a real small sweep, missing runs, the paper's Table 2, ablation sections."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+
+import pytest
+from experiments_testlib import fake_run, tiny_overrides
+
+from vias.cli import main
+from vias.experiments.grid import SweepSpec
+from vias.experiments.report import write_report
+from vias.experiments.sweep import record_sweep, run_sweep
+
+_SWEPT: dict[str, object] = {}
+
+
+@pytest.fixture
+def swept(tmp_path_factory, tiny):
+    """A real sweep of 2 methods x 2 seeds (made once); sweep.json also expects a third seed."""
+    if "out" in _SWEPT:
+        return _SWEPT["out"]
+    out = tmp_path_factory.mktemp("sweep") / "runs"
+    grid = dict(tasks="setup-table", methods="tdqn,tdqn-vias", critics="oracle:0.05", steps=120,
+                overrides=tiny_overrides(tiny, eval_every=40))
+    spec = SweepSpec.create(seeds="0-1", **grid)
+    summary = run_sweep(spec, out, workers=2)
+    assert summary.ok and len(summary.done) == 4
+    bigger = SweepSpec.create(seeds="0-2", **grid)
+    record_sweep(out, bigger, bigger.expand(), bigger.command(out))  # seed 2: never run
+    _SWEPT["out"] = out
+    return out
+
+
+def test_report_of_a_real_sweep(swept, tmp_path):
+    result = write_report(swept, tmp_path / "report")
+    for name in ("report.md", "report.html", "figure2.png", "figure2.svg", "summary.json"):
+        assert (tmp_path / "report" / name).stat().st_size > 0, name
+    assert (tmp_path / "report" / "figure2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "<svg" in (tmp_path / "report" / "figure2.svg").read_text()
+    markdown = result.markdown.read_text()
+    assert "![Figure 2" in markdown and "(figure2.png)" in markdown
+    # Table 2: this sweep's critic, labelled as no language model, beside the paper's numbers
+    assert "Table 2" in markdown
+    assert "oracle:0.05 (not a language model)" in markdown
+    for column in ("GPT-4o (paper)", "Gemini-2.0 (paper)", "Claude-3.5 (paper)"):
+        assert column in markdown
+    table2 = result.summary["sections"][0]["table2"]
+    rows = {row[0]: row for row in table2["rows"]}
+    assert rows["Turn on TV"][-3:] == ["0.91 ± 0.09", "0.96 ± 0.06", "0.94 ± 0.07"]
+    assert rows["Prepare Food"][-3:] == ["0.99 ± 0.01", "1.00 ± 0.00", "0.95 ± 0.06"]
+    assert re.match(r"\d\.\d\d ± \d\.\d\d \(n=2\)", rows["Setup Table"][1])
+    # sample efficiency and critic usage
+    assert "Sample efficiency" in markdown and "steps to 0.9 / TDQN" in markdown
+    assert "Critic usage" in markdown and "cache hit rate" in markdown
+    groups = result.summary["sections"][0]["groups"]
+    assert {(g["method"], tuple(g["seeds"])) for g in groups} == {
+        ("tdqn", (0, 1)), ("tdqn-vias", (0, 1))}
+    for group in groups:
+        assert group["steps"] == [0.0, 40.0, 80.0, 120.0]
+        assert all(lo <= m <= hi for lo, m, hi in
+                   zip(group["low"], group["mean"], group["high"], strict=True))
+    vias = next(g for g in groups if g["method"] == "tdqn-vias")
+    assert vias["critic_usage"]["queries"] > 0
+    # the missing runs of seed 2, and the commands
+    missing = result.summary["sections"][0]["missing"]
+    assert sorted(missing) == ["setup-table/tdqn-vias/oracle-0.05/seed2: not started",
+                               "setup-table/tdqn/none/seed2: not started"]
+    assert "setup-table/tdqn/none/seed2: not started" in markdown
+    assert "vias sweep --tasks setup-table --methods tdqn,tdqn-vias" in markdown
+    # versions and machine
+    assert "torch" in markdown and "cpus" in markdown and "python" in markdown
+    text = result.efficiency_text()
+    assert "TDQN+VIAS" in text and "steps to 0.9" in text
+
+
+def test_html_is_self_contained(swept, tmp_path):
+    result = write_report(swept, tmp_path / "report")
+    page = result.html.read_text()
+    images = re.findall(r"<img [^>]*src='([^']+)'", page)
+    assert images and all(src.startswith("data:image/png;base64,") for src in images)
+    png = base64.b64decode(images[0].split(",", 1)[1])
+    assert png == (tmp_path / "report" / "figure2.png").read_bytes()
+    assert "<table>" in page and "class=paper" in page
+    assert "http://" not in page and "https://" not in page
+
+
+def test_report_with_unfinished_and_absent_runs(tmp_path, tiny):
+    spec = SweepSpec.create(tasks="setup-table", methods="tdqn", seeds="0-2", steps=200)
+    record_sweep(tmp_path, spec, spec.expand(), spec.command(tmp_path))
+    fake_run(tiny, tmp_path / "setup-table/tdqn/none/seed0", [(0, 0.0), (100, 0.3), (200, 0.6)],
+             steps=200)
+    fake_run(tiny, tmp_path / "setup-table/tdqn/none/seed1", [(0, 0.0), (100, 0.1)], steps=200,
+             seed=1, finished=False)
+    result = write_report(tmp_path, tmp_path / "report")
+    missing = result.summary["sections"][0]["missing"]
+    assert "setup-table/tdqn/none/seed2: not started" in missing
+    assert ("setup-table/tdqn/none/seed1: unfinished (last evaluation at step 100 of 200)"
+            in missing)
+    (group,) = result.summary["sections"][0]["groups"]
+    assert group["seeds"] == [0]  # unfinished runs stay out unless asked for
+    again = write_report(tmp_path, tmp_path / "report2", include_unfinished=True)
+    assert again.summary["sections"][0]["groups"][0]["seeds"] == [0, 1]
+
+
+def test_empty_folder_gives_a_readable_report(tmp_path):
+    result = write_report(tmp_path, tmp_path / "report")
+    assert "No runs found" in result.markdown.read_text()
+    assert result.html.is_file()
+
+
+def test_ablation_sections_and_reference_line(tmp_path, tiny):
+    from vias.agent.config import AgentConfig
+
+    def agent(value):
+        return AgentConfig(hidden_size=32, embedding_dim=16, batch_size=16,
+                           learning_starts=40, target_sync_every=50, buffer_size=2000,
+                           per_beta_steps=200, vas_lambda=value)
+
+    main_runs = tmp_path / "setup-table"
+    for seed in (0, 1):
+        fake_run(tiny, main_runs / f"tdqn/none/seed{seed}", [(0, 0.0), (500, 0.4), (1000, 0.9)],
+                 method="tdqn", seed=seed, steps=1000)
+        fake_run(tiny, main_runs / f"tdqn-vias/oracle/seed{seed}",
+                 [(0, 0.6), (500, 0.95), (1000, 1.0)], method="tdqn-vias", seed=seed,
+                 steps=1000, critic_stats={"queries": 10, "hits": 5})
+    fake_run(tiny, main_runs / "llm-greedy/oracle/seed0", [(0, 0.7)], method="llm-greedy",
+             steps=1000)
+    ablation = tmp_path / "ablation-beta"
+    spec = SweepSpec.create(tasks="setup-table", methods="tdqn-vias", baselines="tdqn",
+                            critics="oracle", seeds="0", steps=1000,
+                            vary={"vas_lambda": [0.0, 3.0]}, name="ablation-beta")
+    record_sweep(ablation, spec, spec.expand(), spec.command(tmp_path))
+    for value in (0.0, 3.0):
+        fake_run(tiny, ablation / f"vas_lambda-{value}/setup-table/tdqn-vias/oracle/seed0",
+                 [(0, 0.1), (1000, 0.5 + value / 10)], method="tdqn-vias", steps=1000,
+                 agent=agent(value))
+    result = write_report(tmp_path, tmp_path / "report")
+    titles = [s["title"] for s in result.summary["sections"]]
+    assert titles == ["Runs", "Sweep ablation-beta"]
+    main_section, ablation_section = result.summary["sections"]
+    assert not main_section["ablation"] and ablation_section["ablation"]
+    assert (tmp_path / "report" / "figure2.png").is_file()
+    assert (tmp_path / "report" / "ablation-beta-ablation.png").is_file()
+    assert (tmp_path / "report" / "ablation-beta-ablation.svg").is_file()
+    labels = [g["label"] for g in ablation_section["groups"]]
+    assert labels == ["TDQN+VIAS [oracle] (vas_lambda=0.0)", "TDQN+VIAS [oracle] (vas_lambda=3.0)"]
+    assert ablation_section["missing"] == ["baseline/setup-table/tdqn/none/seed0: not started"]
+    greedy = next(g for g in main_section["groups"] if g["method"] == "llm-greedy")
+    assert greedy["steps"] == [0.0] and greedy["final_mean"] == pytest.approx(0.7)
+    vias = next(g for g in main_section["groups"] if g["method"] == "tdqn-vias")
+    assert vias["steps_to"] == {"0.5": 0.0, "0.9": 500.0}
+    assert vias["ratio_to_tdqn_0.9"] == "0.50"
+    assert vias["critic_usage"]["queries"] == 20
+    markdown = result.markdown.read_text()
+    assert "## Sweep ablation-beta" in markdown and "50.0%" in markdown
+
+
+def test_cli_report(swept, tmp_path, capsys):
+    assert main(["report", str(swept), "--out", str(tmp_path / "r")]) == 0
+    printed = capsys.readouterr().out
+    assert "report: " in printed and "TDQN+VIAS" in printed and "missing" in printed
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["sections"]
+    assert main(["report", str(tmp_path / "absent")]) == 2

@@ -1,0 +1,52 @@
+"""`vias reproduce`: the quick and the full plan, and the command end to end on a tiny plan."""
+
+from __future__ import annotations
+
+from experiments_testlib import tiny_overrides
+
+from vias.cli import main
+from vias.experiments import reproduce
+from vias.experiments.grid import SweepSpec
+from vias.methods import PAPER_METHODS
+
+
+def test_quick_plan():
+    plan = reproduce.quick_plan()
+    spec = plan.spec
+    assert spec.tasks == ["setup-table"] and spec.seeds == [0, 1, 2]
+    assert spec.critics == ["minilm"]
+    assert {"tdqn", "tdqn-vias"} <= set(spec.methods)
+    runs = spec.expand()
+    assert {r.method for r in runs if r.method != "llm-greedy"} == {"tdqn", "tdqn-vias"}
+    assert all(r.config.steps == reproduce.QUICK_STEPS for r in runs)
+    assert all(r.config.eval_every == 500 for r in runs)
+    assert str(plan.out) == reproduce.QUICK_OUT
+
+
+def test_full_plan_is_the_papers_grid():
+    plan = reproduce.full_plan("elsewhere")
+    spec = plan.spec
+    assert len(spec.tasks) == 3 and spec.seeds == list(range(10))
+    assert [m for m in spec.methods if m != "llm-greedy"] == list(PAPER_METHODS)
+    learning = [r for r in spec.expand() if r.method != "llm-greedy"]
+    assert len(learning) == 3 * 5 * 10
+    assert all(r.config.steps == 20_000 and r.config.eval_every == 1000 for r in learning)
+    assert all(r.config.eval_episodes == 10 for r in learning)
+    assert str(plan.out) == "elsewhere"
+
+
+def test_reproduce_command_end_to_end(tmp_path, monkeypatch, capsys, tiny):
+    def tiny_plan(out=None, critic="minilm"):
+        spec = SweepSpec.create(tasks="setup-table", methods="tdqn,llm-greedy",
+                                critics="oracle", seeds="0", steps=80,
+                                overrides=tiny_overrides(tiny, eval_every=40))
+        return reproduce.Plan(spec, tmp_path / "runs", "tiny")
+
+    monkeypatch.setattr(reproduce, "quick_plan", tiny_plan)
+    assert main(["reproduce", "--quick", "--workers", "2"]) == 0
+    printed = capsys.readouterr().out
+    assert "steps to 0.9" in printed and "LLM-greedy" in printed and "TDQN" in printed
+    assert "report: " in printed
+    report = tmp_path / "runs" / "report"
+    assert (report / "report.html").is_file() and (report / "figure2.png").is_file()
+    assert "vias reproduce --quick" in (report / "report.md").read_text()

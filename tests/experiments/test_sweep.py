@@ -1,0 +1,166 @@
+"""Sweeps on worker processes: skip finished runs, resume interrupted ones, survive failures."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from experiments_testlib import tiny_overrides
+
+from vias.cli import main
+from vias.experiments.grid import SweepSpec
+from vias.experiments.sweep import (
+    LOG_FILE,
+    SWEEP_FILE,
+    expected_runs,
+    read_log,
+    read_sweep_record,
+    run_sweep,
+)
+from vias.train.config import RunConfig
+from vias.train.folder import NONDETERMINISTIC_COLUMNS, RunFolder
+from vias.train.loop import train
+
+
+def test_failing_runs_do_not_stop_the_others(tmp_path, tiny):
+    broken = tmp_path / "broken-scene.json"
+    broken.write_text("{ this is not a scene")
+    spec = SweepSpec.create(
+        tasks="setup-table", methods="tdqn", seeds="0", steps=80,
+        overrides=tiny_overrides(tiny, eval_every=40),
+        vary={"scene": ["auto", str(broken), str(tmp_path / "missing.json")]},
+    )
+    events = []
+    summary = run_sweep(spec, tmp_path / "runs", workers=2, progress=events.append)
+    good, bad, missing = (run.path for run in spec.expand())
+    assert summary.done == [good]
+    assert set(summary.failed) == {bad, missing}
+    assert "scene file not found" in summary.failed[missing]  # refused before any process
+    assert summary.failed[bad]  # failed inside its worker, with the error reported
+    assert RunFolder(tmp_path / "runs" / good).finished
+    assert not RunFolder(tmp_path / "runs" / bad).finished
+    log = read_log(tmp_path / "runs")
+    assert log[bad]["status"] == "failed" and log[bad]["error"]
+    assert log[good]["status"] == "done"
+    kinds = [e.kind for e in events]
+    assert kinds.count("fail") == 2 and kinds.count("done") == 1
+    final = events[-1].status
+    assert final.done + final.failed + final.skipped == final.total == 3
+    assert final.running == 0 and final.pending == 0
+
+
+def _metrics(folder: Path) -> list[dict[str, str]]:
+    return [{k: v for k, v in row.items() if k not in NONDETERMINISTIC_COLUMNS}
+            for row in RunFolder(folder).read_metrics()]
+
+
+def test_interrupted_sweep_resumes_and_finished_runs_are_skipped(tmp_path, tiny):
+    out = tmp_path / "runs"
+    overrides = tiny_overrides(tiny, eval_every=80, checkpoint_every=80)
+    spec = SweepSpec.create(tasks="setup-table", methods="tdqn", seeds="0", steps=800,
+                            overrides=overrides)
+    (run,) = spec.expand()
+    folder = out / run.path
+    command = [sys.executable, "-m", "vias", "sweep", "--tasks", "setup-table", "--methods",
+               "tdqn", "--seeds", "0", "--steps", "800", "--workers", "1", "--out", str(out)]
+    for name, value in overrides.items():
+        command += ["--set", f"{name}={value}"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                               start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(RunFolder(folder).read_metrics()) < 3:  # evaluated at 0, 80, 160
+            assert process.poll() is None, "the sweep ended before it could be interrupted"
+            assert time.monotonic() < deadline, "the sweep made no progress"
+            time.sleep(0.2)
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)  # the sweep and its worker, mid-run
+        process.wait()
+    assert not RunFolder(folder).finished
+    assert RunFolder(folder).checkpoint_path.is_file()
+
+    events = []
+    summary = run_sweep(spec, out, workers=1, progress=events.append)
+    assert summary.done == [run.path]
+    resumed_from = summary.outcomes[run.path]["resumed_from"]
+    assert resumed_from is not None and resumed_from >= 80
+    assert any(e.kind == "start" and e.outcome.get("resume") for e in events)
+    # nothing lost: the same metrics as a run that was never interrupted
+    reference = tmp_path / "reference"
+    train(RunConfig.from_dict(run.config.to_dict()), reference, quiet=True)
+    assert _metrics(folder) == _metrics(reference)
+
+    result_time = RunFolder(folder).result_path.stat().st_mtime_ns
+    again = run_sweep(spec, out, workers=1)
+    assert again.skipped == [run.path] and not again.done and not again.failed
+    assert RunFolder(folder).result_path.stat().st_mtime_ns == result_time
+
+
+def test_sweep_json_records_every_grid(tmp_path):
+    out = tmp_path / "runs"
+    first = SweepSpec.create(tasks="setup-table", methods="tdqn,tdqn-vias", critics="oracle",
+                             seeds="0-1", steps=50)
+    second = SweepSpec.create(tasks="turn-on-tv", methods="tdqn", seeds="0", steps=50)
+    from vias.experiments.sweep import record_sweep
+
+    record_sweep(out, first, first.expand(), first.command(out))
+    record_sweep(out, first, first.expand(), first.command(out))  # the same grid again
+    record_sweep(out, second, second.expand(), "custom command")
+    record = read_sweep_record(out)
+    assert len(record["sweeps"]) == 2
+    assert record["sweeps"][0]["grid"] == first.to_dict()
+    assert record["sweeps"][0]["command"].startswith("vias sweep --tasks setup-table")
+    assert record["sweeps"][1]["command"] == "custom command"
+    paths = {run["path"] for run in expected_runs(out)}
+    assert paths == {r.path for r in first.expand()} | {r.path for r in second.expand()}
+
+
+def test_cli_sweep_reports_and_skips(tmp_path, capsys, tiny):
+    out = tmp_path / "runs"
+    flags = ["sweep", "--tasks", "setup-table", "--methods", "tdqn", "--seeds", "0",
+             "--steps", "40", "--out", str(out), "--workers", "1"]
+    for name, value in tiny_overrides(tiny, eval_every=40).items():
+        flags += ["--set", f"{name}={value}"]
+    assert main([*flags, "--dry-run"]) == 0
+    assert "new       setup-table/tdqn/none/seed0" in capsys.readouterr().out
+    assert main(flags) == 0
+    printed = capsys.readouterr().out
+    assert "done" in printed and "setup-table/tdqn/none/seed0" in printed
+    assert (out / SWEEP_FILE).is_file() and (out / LOG_FILE).is_file()
+    record = json.loads((out / SWEEP_FILE).read_text())
+    assert record["sweeps"][0]["runs"][0]["path"] == "setup-table/tdqn/none/seed0"
+    assert main([*flags, "--quiet"]) == 0
+    assert "1 already finished" in capsys.readouterr().out
+
+
+def test_cli_sweep_usage_errors(tmp_path, capsys):
+    assert main(["sweep", "--methods", "nope", "--out", str(tmp_path)]) == 2
+    assert "unknown method" in capsys.readouterr().err
+    assert main(["sweep", "--tasks", "all"]) == 2
+    assert "--out is required" in capsys.readouterr().err
+    assert main(["sweep", "--set", "novalue", "--out", str(tmp_path)]) == 2
+    assert main(["sweep", "--list-configs"]) == 0
+    assert "ablation-critic-quality" in capsys.readouterr().out
+
+
+def test_ray_backend(tmp_path, tiny):
+    ray = pytest.importorskip("ray")
+    spec = SweepSpec.create(tasks="setup-table", methods="tdqn,tdqn-vias", critics="oracle",
+                            seeds="0", steps=40, overrides=tiny_overrides(tiny, eval_every=40))
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        summary = run_sweep(spec, tmp_path / "runs", backend="ray")
+        assert sorted(summary.done) == sorted(r.path for r in spec.expand())
+        assert not summary.failed
+        for run in spec.expand():
+            assert RunFolder(tmp_path / "runs" / run.path).finished
+        again = run_sweep(spec, tmp_path / "runs", backend="ray")
+        assert len(again.skipped) == 2 and not again.done
+    finally:
+        ray.shutdown()
