@@ -9,25 +9,17 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import types
 import typing
 from typing import Any
+
+from vias.train.config import field_type
 
 _UNSET = object()
 
 
-def _base_type(annotation) -> tuple[type, bool]:
-    """(the field's type, whether None is allowed)."""
-    origin = typing.get_origin(annotation)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(annotation) if a is not type(None)]
-        return args[0], True
-    return annotation, False
-
-
 def _fields(cls) -> list[tuple[dataclasses.Field, type, bool]]:
     hints = typing.get_type_hints(cls)
-    return [(f, *_base_type(hints[f.name])) for f in dataclasses.fields(cls)]
+    return [(f, *field_type(hints[f.name])) for f in dataclasses.fields(cls)]
 
 
 def add_dataclass_arguments(parser: argparse.ArgumentParser, cls, skip=()) -> None:

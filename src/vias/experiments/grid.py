@@ -30,7 +30,6 @@ import itertools
 import json
 import re
 import tomllib
-import types
 import typing
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -41,7 +40,7 @@ from typing import Any
 from vias.agent.config import AgentConfig
 from vias.home.tasks import TASKS
 from vias.methods import METHODS, PAPER_METHODS, get_method
-from vias.train.config import RunConfig, ShapingConfig
+from vias.train.config import RunConfig, ShapingConfig, field_type
 
 NO_CRITIC = "none"
 BASELINE = "baseline"
@@ -205,19 +204,13 @@ def _field_table() -> dict[str, tuple[str | None, type, bool]]:
     for section, cls in ((None, RunConfig), ("agent", AgentConfig), ("shaping", ShapingConfig)):
         hints = typing.get_type_hints(cls)
         for f in dataclasses.fields(cls):
-            kind, optional = _base_type(hints[f.name])
+            kind, optional = field_type(hints[f.name])
             if dataclasses.is_dataclass(kind):
                 continue
             table.setdefault(f.name, (section, kind, optional))
     return table
 
 
-def _base_type(annotation) -> tuple[type, bool]:
-    origin = typing.get_origin(annotation)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(annotation) if a is not type(None)]
-        return args[0], True
-    return annotation, False
 
 
 FIELDS = _field_table()

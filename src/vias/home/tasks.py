@@ -121,9 +121,10 @@ def _combination(parts: list[str], instance: TaskInstance, single: bool) -> str:
     key = [*sorted(parts), f"start@{world.names[instance.initial.room]}"]
     if single:
         goal_objects = {p.obj for p in instance.goal}
-        key.append("props@" + ",".join(
-            sorted(world.classes[m] for m in world.movables if m not in goal_objects)
-        ))
+        key.append(
+            "props@"
+            + ",".join(sorted(world.classes[m] for m in world.movables if m not in goal_objects))
+        )
     return "|".join(key)
 
 
@@ -200,6 +201,22 @@ class Task:
     def _sample_scene(self, rng: random.Random, scene: SceneGraph):
         raise NotImplementedError
 
+    def _put_on_table(self, rng, home_seed: int, classes: list[str], sources):
+        """A home with ``classes`` placed where ``sources(class)`` allows, all to be put on
+        the kitchentable."""
+        home = build_home(home_seed, exclude=tuple(classes), **self.home_size)
+        table = home.furniture["kitchentable"][0]
+        objects, keys = [], []
+        for class_name in classes:
+            placed = _place(rng, home, class_name, sources(class_name), self.rooms_in_play)
+            if placed is None:
+                return None
+            objects.append(placed[0])
+            keys.append(placed[1])
+        goal = [Predicate("ON", obj, table) for obj in objects]
+        instance = self._finish_home(rng, home, goal, _put_goal(classes, "kitchentable"))
+        return instance, _combination(keys, instance, single=len(keys) == 1)
+
     def _finish_home(
         self, rng, home: HomeBuilder, goal, goal_text, extra=frozenset()
     ) -> TaskInstance:
@@ -220,8 +237,13 @@ class Task:
         )
 
 
-def _place(rng: random.Random, home: HomeBuilder, class_name: str, allowed: tuple[str, ...] | None,
-           rooms: tuple[str, ...] = ROOMS):
+def _place(
+    rng: random.Random,
+    home: HomeBuilder,
+    class_name: str,
+    allowed: tuple[str, ...] | None,
+    rooms: tuple[str, ...] = ROOMS,
+):
     in_play = {home.room_ids[room] for room in rooms}
     places = [
         (relation, holder, weight)
@@ -250,18 +272,7 @@ class SetupTable(Task):
 
     def _sample_home(self, rng, home_seed):
         classes = rng.sample(TABLEWARE, k=rng.choices((1, 2), weights=(3, 2))[0])
-        home = build_home(home_seed, exclude=tuple(classes), **self.home_size)
-        table = home.furniture["kitchentable"][0]
-        objects, keys = [], []
-        for class_name in classes:
-            placed = _place(rng, home, class_name, self.sources, self.rooms_in_play)
-            if placed is None:
-                return None
-            objects.append(placed[0])
-            keys.append(placed[1])
-        goal = [Predicate("ON", obj, table) for obj in objects]
-        instance = self._finish_home(rng, home, goal, _put_goal(classes, "kitchentable"))
-        return instance, _combination(keys, instance, single=len(keys) == 1)
+        return self._put_on_table(rng, home_seed, classes, lambda name: self.sources)
 
     def _sample_scene(self, rng, scene):
         return _scene_put_task(self, rng, scene, TABLEWARE, (1, 2), "kitchentable")
@@ -278,19 +289,12 @@ class PrepareFood(Task):
         food = rng.choice(FOOD)
         second = rng.choice([c for c in (*FOOD, *UTENSILS) if c != food])
         classes = [food, second]
-        home = build_home(home_seed, exclude=tuple(classes), **self.home_size)
-        table = home.furniture["kitchentable"][0]
-        objects, keys = [], []
-        for class_name in classes:
-            allowed = tuple(f for _, f, _ in PLACEMENTS[class_name] if f != "kitchentable")
-            placed = _place(rng, home, class_name, allowed, self.rooms_in_play)
-            if placed is None:
-                return None
-            objects.append(placed[0])
-            keys.append(placed[1])
-        goal = [Predicate("ON", obj, table) for obj in objects]
-        instance = self._finish_home(rng, home, goal, _put_goal(classes, "kitchentable"))
-        return instance, _combination(keys, instance, single=len(keys) == 1)
+        return self._put_on_table(
+            rng,
+            home_seed,
+            classes,
+            lambda name: tuple(f for _, f, _ in PLACEMENTS[name] if f != "kitchentable"),
+        )
 
     def _sample_scene(self, rng, scene):
         return _scene_put_task(self, rng, scene, FOOD + UTENSILS, (2, 3), "kitchentable")
@@ -316,9 +320,7 @@ class TurnOnTV(Task):
                 if rng.random() < 0.3:
                     home.set_states(node_id, add={"ON"}, remove={"OFF"})
         goal, text = _tv_goal(rng, tv, sofa, remote)
-        instance = self._finish_home(
-            rng, home, goal, text, extra={remote}
-        )
+        instance = self._finish_home(rng, home, goal, text, extra={remote})
         return instance, _combination(
             [key, "unplugged" if unplugged else "plugged", f"{len(goal)} goals"],
             instance,

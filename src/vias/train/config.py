@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import types
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +19,15 @@ from typing import Any
 from vias.agent.config import AgentConfig
 from vias.home.tasks import TASKS, get_task
 from vias.methods import METHODS, get_method
+
+
+def field_type(annotation) -> tuple[type, bool]:
+    """(the type of a config field, whether None is allowed): ``int | None`` -> (int, True)."""
+    origin = typing.get_origin(annotation)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(annotation) if a is not type(None)]
+        return args[0], True
+    return annotation, False
 
 
 def _help(text: str, **kwargs) -> Any:
