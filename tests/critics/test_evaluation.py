@@ -50,3 +50,19 @@ def test_cli_prints_json_with_the_documented_keys(capsys):
 def test_cli_rejects_an_unknown_critic_before_any_work(capsys):
     assert main(["critic-eval", "--critic", "gpt5-telepathy", "--states", "5"]) == 2
     assert "unknown critic" in capsys.readouterr().err
+
+
+def test_the_oracle_answers_nan_and_counts_a_failure_when_the_planner_gives_up(monkeypatch):
+    import vias.critics.oracle as oracle_module
+    from vias.home.planner import PlanBudgetExceeded
+
+    (query,) = sample_states("setup-table", 1, seed=0)
+
+    def exhausted(*args):
+        raise PlanBudgetExceeded("no plan found within 1 expanded states")
+
+    monkeypatch.setattr(oracle_module, "q_star", exhausted)
+    critic = OracleCritic(sigma=0.05)
+    (values,) = critic.score([query])
+    assert len(values) == len(query.actions) and np.isnan(values).all()
+    assert critic.stats.failures == 1 and critic.stats.queries == 1

@@ -11,7 +11,7 @@ from experiments_testlib import fake_run, tiny_overrides
 
 from vias.cli import main
 from vias.experiments.grid import SweepSpec
-from vias.experiments.report import write_report
+from vias.experiments.report import format_seeds, write_report
 from vias.experiments.sweep import record_sweep, run_sweep
 
 _SWEPT: dict[str, object] = {}
@@ -68,7 +68,8 @@ def test_report_of_a_real_sweep(swept, tmp_path):
     missing = result.summary["sections"][0]["missing"]
     assert sorted(missing) == ["setup-table/tdqn-vias/oracle-0.05/seed2: not started",
                                "setup-table/tdqn/none/seed2: not started"]
-    assert "setup-table/tdqn/none/seed2: not started" in markdown
+    assert "seed 2: not started (none of their 2 run(s))" in markdown
+    assert "Seeds with every run finished: 0-1 (of 0-2)" in markdown
     assert "vias sweep --tasks setup-table --methods tdqn,tdqn-vias" in markdown
     # versions and machine
     assert "torch" in markdown and "cpus" in markdown and "python" in markdown
@@ -164,3 +165,26 @@ def test_cli_report(swept, tmp_path, capsys):
     assert "report: " in printed and "TDQN+VIAS" in printed and "missing" in printed
     assert json.loads((tmp_path / "r" / "summary.json").read_text())["sections"]
     assert main(["report", str(tmp_path / "absent")]) == 2
+
+
+def test_missing_runs_are_grouped_by_untouched_seed(tmp_path, tiny):
+    spec = SweepSpec.create(tasks="setup-table", methods="tdqn", seeds="0-4", steps=200)
+    record_sweep(tmp_path, spec, spec.expand(), spec.command(tmp_path))
+    fake_run(tiny, tmp_path / "setup-table/tdqn/none/seed0", [(0, 0.0), (200, 0.5)], steps=200)
+    fake_run(tiny, tmp_path / "setup-table/tdqn/none/seed2", [(0, 0.0), (100, 0.1)], steps=200,
+             seed=2, finished=False)
+    result = write_report(tmp_path, tmp_path / "report")
+    markdown = result.markdown.read_text()
+    assert "Seeds with every run finished: 0 (of 0-4)" in markdown
+    assert "setup-table/tdqn/none/seed2: unfinished (last evaluation at step 100 of 200)" \
+        in markdown
+    assert "seeds 1, 3-4: not started (none of their 3 run(s))" in markdown
+    assert "seed1: not started" not in markdown
+    # the summary keeps one entry per missing run
+    assert len(result.summary["sections"][0]["missing"]) == 4
+
+
+@pytest.mark.parametrize(("seeds", "text"), [
+    ([], ""), ([3], "3"), ([0, 1, 2], "0-2"), ([5, 0, 1, 7, 8, 2], "0-2, 5, 7-8")])
+def test_format_seeds(seeds, text):
+    assert format_seeds(seeds) == text

@@ -27,7 +27,7 @@ from home_testlib import (
 from vias.home import get_task
 from vias.home.actions import CLOSE, GRAB, OPEN, PUT_IN, PUT_ON, SIT, WALK, Action
 from vias.home.env import HouseholdEnv
-from vias.home.planner import lower_bound, plan, plan_length, q_star
+from vias.home.planner import PlanBudgetExceeded, lower_bound, plan, plan_length, q_star
 from vias.home.tasks import Predicate, TaskInstance
 
 GAMMA = 0.9
@@ -276,3 +276,13 @@ def test_every_task_is_solvable_on_every_virtualhome_scene(number, task):
         assert env.instance.world.names[env.instance.initial.room] in (
             "kitchen", "livingroom", "bedroom", "bathroom"
         )
+
+
+def test_a_tiny_budget_raises_instead_of_answering_none():
+    world, start = tiny_world()
+    goal = (Predicate("ON", PLATE, TABLE),)
+    instance = TaskInstance("x", "train", 0, world, start, goal, "put the plate on the table.")
+    with pytest.raises(PlanBudgetExceeded, match="within 1 expanded states"):
+        plan(instance, max_expansions=1)
+    fresh = TaskInstance("x", "train", 0, world, start, goal, "put the plate on the table.")
+    assert len(plan(fresh, max_expansions=100)) >= 2  # the same search with room succeeds

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import json
+import sys
 
 from vias.cli import UsageError
 from vias.home import TASKS, SceneFormatError, SceneGraph, TaskError, get_task
-from vias.home.planner import plan
+from vias.home.planner import PlanBudgetExceeded, plan
 
 
 def register(subparsers) -> None:
@@ -33,7 +34,11 @@ def load_instance(args):
 def run(args) -> int:
     instance = load_instance(args)
     world = instance.world
-    steps = plan(instance)
+    try:
+        steps = plan(instance)
+    except PlanBudgetExceeded as error:
+        print(f"vias plan: {error}", file=sys.stderr)
+        return 2
     result = {
         "task": instance.task,
         "seed": args.seed,

@@ -17,7 +17,7 @@ import numpy as np
 
 from vias.critics.base import Critic, CriticError, CriticQuery
 from vias.home.actions import Action
-from vias.home.planner import q_star
+from vias.home.planner import PlanBudgetExceeded, q_star
 from vias.home.tasks import TaskInstance
 from vias.home.world import State
 
@@ -55,9 +55,13 @@ class OracleCritic(Critic):
                     "the oracle critic needs the simulator state: pass a PlannerContext as "
                     "CriticQuery.context"
                 )
-            values = np.asarray(
-                q_star(context.instance, context.state, list(context.actions), self.gamma)
-            )
+            try:
+                values = np.asarray(
+                    q_star(context.instance, context.state, list(context.actions), self.gamma)
+                )
+            except PlanBudgetExceeded:  # no exact answer: NaN, like a failed HTTP request
+                values = np.full(len(context.actions), np.nan)
+                self.stats.failures += 1
             if self.sigma > 0:
                 values = np.clip(values + self.sigma * self._noise(query), 0.0, 1.0)
             answers.append(values)

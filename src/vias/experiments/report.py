@@ -387,11 +387,14 @@ def critic_usage(section: Section) -> Table:
 
 def missing_runs(section: Section) -> list[str]:
     """Expected runs (sweep.json) that are absent or unfinished, with what is known."""
-    expected = expected_runs(section.root)
+    return [f"{path}: {state}" for path, state in _missing_states(section).items()]
+
+
+def _missing_states(section: Section) -> dict[str, str]:
     log = read_log(section.root)
     by_path = {run.relpath: run for run in section.all_runs}
-    missing = []
-    for entry in expected:
+    missing = {}
+    for entry in expected_runs(section.root):
         path = entry["path"]
         run = by_path.get(path)
         if run is not None and run.finished:
@@ -404,8 +407,44 @@ def missing_runs(section: Section) -> list[str]:
         else:
             step = int(run.steps[-1]) if len(run.steps) else 0
             state = f"unfinished (last evaluation at step {step} of {run.config.steps})"
-        missing.append(f"{path}: {state}")
+        missing[path] = state
     return missing
+
+
+def seed_coverage(section: Section) -> tuple[list[str], list[int]]:
+    """The missing runs as readable lines, and the seeds whose every expected run finished.
+
+    Seeds none of whose runs has started make one line ("seeds 4-9: not started ...") rather
+    than one line per run, so the report of a partly run grid stays readable.
+    """
+    states = _missing_states(section)
+    seed_of = {entry["path"]: int(entry.get("seed", -1)) for entry in expected_runs(section.root)}
+    runs_of_seed: dict[int, list[str]] = {}
+    for path, seed in seed_of.items():
+        runs_of_seed.setdefault(seed, []).append(path)
+    complete = [seed for seed, paths in sorted(runs_of_seed.items())
+                if not any(path in states for path in paths)]
+    untouched = [seed for seed, paths in sorted(runs_of_seed.items())
+                 if all(states.get(path) == "not started" for path in paths)]
+    lines = [f"{path}: {state}" for path, state in states.items()
+             if seed_of[path] not in untouched]
+    if untouched:
+        count = sum(len(runs_of_seed[seed]) for seed in untouched)
+        word = "seed" if len(untouched) == 1 else "seeds"
+        lines.append(f"{word} {format_seeds(untouched)}: not started "
+                     f"(none of their {count} run(s))")
+    return lines, complete
+
+
+def format_seeds(seeds: Sequence[int]) -> str:
+    """``[0, 1, 2, 5, 7, 8]`` -> ``"0-2, 5, 7-8"``."""
+    spans: list[list[int]] = []
+    for seed in sorted(seeds):
+        if spans and seed == spans[-1][1] + 1:
+            spans[-1][1] = seed
+        else:
+            spans.append([seed, seed])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in spans)
 
 
 # -- the whole report ---------------------------------------------------------------------
@@ -550,10 +589,14 @@ def write_report(
         if section.record is None:
             blocks.append(("p", f"No {SWEEP_FILE} here: the expected runs are unknown."))
         else:
-            expected = len(expected_runs(section.root))
-            blocks.append(("p", f"{len(missing)} of the {expected} expected run(s) "
-                                "are missing or unfinished."))
-            blocks.append(("list", missing))
+            expected = expected_runs(section.root)
+            lines, complete = seed_coverage(section)
+            seeds = sorted({int(entry.get("seed", -1)) for entry in expected})
+            blocks.append(("p", f"{len(missing)} of the {len(expected)} expected run(s) "
+                                "are missing or unfinished. Seeds with every run finished: "
+                                f"{format_seeds(complete) or 'none'} (of "
+                                f"{format_seeds(seeds)})."))
+            blocks.append(("list", lines))
         commands = _commands(section)
         if commands:
             blocks.append(("h3", "Commands"))

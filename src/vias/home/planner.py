@@ -13,12 +13,22 @@ from __future__ import annotations
 
 from heapq import heappop, heappush
 from itertools import count
+from typing import TYPE_CHECKING
 
 from vias.home.actions import NO_OBJECT, OPEN, PUT_IN, PUT_ON, WALK, Action
-from vias.home.tasks import TaskInstance
 from vias.home.world import State
 
+if TYPE_CHECKING:  # tasks.py imports this module
+    from vias.home.tasks import TaskInstance
+
 MAX_EXPANSIONS = 200_000
+
+
+class PlanBudgetExceeded(RuntimeError):
+    """The search expanded ``MAX_EXPANSIONS`` states without an answer: no verdict either way.
+
+    Distinct from ``plan`` returning None, which means no action sequence reaches the goal.
+    """
 
 
 def relevant_actions(instance: TaskInstance, state: State) -> list[Action]:
@@ -38,11 +48,13 @@ def _touches_only(action: Action, ids) -> bool:
     )
 
 
-def plan(instance: TaskInstance, state: State | None = None, *, prune: bool = True):
+def plan(instance: TaskInstance, state: State | None = None, *, prune: bool = True,
+         max_expansions: int = MAX_EXPANSIONS):
     """A shortest action list from ``state`` to the goal, or None when none exists.
 
     A* with an admissible heuristic (``lower_bound``); with ``prune=False`` it is a plain
     breadth-first search over every admissible action, the reference the tests use.
+    Raises ``PlanBudgetExceeded`` after ``max_expansions`` expanded states.
     """
     world = instance.world
     start = instance.initial if state is None else state
@@ -65,8 +77,10 @@ def plan(instance: TaskInstance, state: State | None = None, *, prune: bool = Tr
             found = current
             break
         expansions += 1
-        if expansions > MAX_EXPANSIONS:
-            break
+        if expansions > max_expansions:
+            raise PlanBudgetExceeded(
+                f"{instance.task}: no plan found within {max_expansions:,} expanded states; "
+                "the goal may still be reachable (a larger scene needs a larger budget)")
         step_cost = cost[current] + 1
         for action in successors(instance, current):
             following = world.apply(current, action)
@@ -176,7 +190,8 @@ def q_star(instance: TaskInstance, state: State, actions: list[Action], gamma: f
     """Exact optimal action values: gamma ** (optimal steps left after the action).
 
     An action that reaches the goal is worth 1 (the reward); one after which the goal
-    cannot be reached is worth 0. The step limit is ignored.
+    cannot be reached is worth 0. The step limit is ignored. Raises ``PlanBudgetExceeded``
+    rather than guess a value when a search runs out of budget.
     """
     values = []
     for action in actions:

@@ -29,6 +29,7 @@ from vias.home.actions import NO_OBJECT
 from vias.home.generate import HomeBuilder, build_home
 from vias.home.graph import SceneFormatError, SceneGraph
 from vias.home.knowledge import FOOD, PLACEMENTS, ROOMS, TABLEWARE, UTENSILS
+from vias.home.planner import PlanBudgetExceeded, plan_length
 from vias.home.text import join_words
 from vias.home.world import HELD, State, World, is_scenery
 
@@ -93,8 +94,6 @@ class TaskInstance:
 
     @cached_property
     def optimal_length(self) -> int | None:
-        from vias.home.planner import plan_length
-
         return plan_length(self, self.initial)
 
     def describe(self) -> dict:
@@ -183,7 +182,10 @@ class Task:
             # on a loaded scene the splits differ by the seeds of their instances only
             if scene is None and _is_test_combination(combination) != (split == "test"):
                 continue
-            length = instance.optimal_length
+            try:
+                length = instance.optimal_length
+            except PlanBudgetExceeded:
+                continue
             if length is None:
                 continue
             low, high = self.plan_range if scene is None else (1, 60)
