@@ -188,3 +188,27 @@ def test_missing_runs_are_grouped_by_untouched_seed(tmp_path, tiny):
     ([], ""), ([3], "3"), ([0, 1, 2], "0-2"), ([5, 0, 1, 7, 8, 2], "0-2, 5, 7-8")])
 def test_format_seeds(seeds, text):
     assert format_seeds(seeds) == text
+
+
+def test_kept_data_rebuilds_the_same_report(swept, tmp_path):
+    first = write_report(swept, tmp_path / "report", keep_data=True)
+    data = tmp_path / "report" / "data"
+    assert (data / "sweep.json").is_file() and (data / "sweep-log.jsonl").is_file()
+    kept = sorted(p.relative_to(data).as_posix() for p in data.rglob("*") if p.is_file())
+    assert "setup-table/tdqn/none/seed0/metrics.csv" in kept
+    assert not any(name.endswith(".pt") or "/events" in name for name in kept)  # light copy
+    assert "--keep-data" in first.markdown.read_text()
+    again = write_report(data, tmp_path / "again")
+
+    def numbers(result):
+        return [{k: g[k] for k in ("method", "seeds", "steps", "mean", "low", "high")}
+                for g in result.summary["sections"][0]["groups"]]
+
+    assert numbers(again) == numbers(first)
+    assert again.summary["sections"][0]["missing"] == first.summary["sections"][0]["missing"]
+
+
+def test_kept_data_inside_the_runs_is_refused(swept, capsys):
+    assert main(["report", str(swept), "--keep-data", "--quiet"]) == 2  # default out: RUNS/report
+    assert "outside" in capsys.readouterr().err
+    assert not (swept / "report" / "data").exists()

@@ -19,18 +19,25 @@ def register(subparsers) -> None:
     parser.add_argument("--out", help="where the report goes (default: RUNS/report)")
     parser.add_argument("--include-unfinished", action="store_true",
                         help="use unfinished runs too (their curves so far)")
+    parser.add_argument("--keep-data", action="store_true",
+                        help="also copy the runs' configs, metrics and results (no checkpoints)"
+                        " to OUT/data, from which `vias report` can rebuild the report")
     parser.add_argument("--quiet", action="store_true", help="print the report path only")
     parser.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from vias.experiments.report import write_report
+    from vias.experiments.report import ReportError, write_report
 
     root = Path(args.runs)
     if not root.is_dir():
         raise UsageError(f"{root} is not a folder")
     out = Path(args.out) if args.out else root / "report"
-    result = write_report(root, out, include_unfinished=args.include_unfinished)
+    try:
+        result = write_report(root, out, include_unfinished=args.include_unfinished,
+                              keep_data=args.keep_data)
+    except ReportError as error:
+        raise UsageError(str(error)) from None
     if not args.quiet:
         text = result.efficiency_text()
         if text:

@@ -42,12 +42,14 @@ from vias.experiments.analysis import (
     Aggregate,
     Run,
     critic_label,
+    find_run_folders,
     group_runs,
     load_runs,
     ratio_to_tdqn,
 )
 from vias.experiments.grid import safe_name, variant_title
 from vias.experiments.sweep import (
+    LOG_FILE,
     SWEEP_FILE,
     expected_runs,
     read_log,
@@ -516,17 +518,51 @@ def _group_summary(group: Aggregate, ratio: str) -> dict[str, Any]:
     }
 
 
+RUN_DATA_FILES = ("config.json", "metrics.csv", "result.json")
+
+
+class ReportError(ValueError):
+    """A report that cannot be written as asked."""
+
+
+def keep_run_data(root: Path, dest: Path) -> int:
+    """Copy what a report reads (sweep records, each run's config, metrics and result, not
+    its checkpoints or events) from ``root`` to ``dest``, keeping the layout; returns the
+    number of runs copied. ``vias report DEST`` then rebuilds the same report."""
+    dest.mkdir(parents=True, exist_ok=True)
+    copied = 0
+    for name in (SWEEP_FILE, LOG_FILE):
+        for source in root.rglob(name):
+            target = dest / source.relative_to(root)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(source.read_bytes())
+    for folder in find_run_folders(root):
+        target = dest / folder.relative_to(root)
+        target.mkdir(parents=True, exist_ok=True)
+        for name in RUN_DATA_FILES:
+            if (folder / name).is_file():
+                (target / name).write_bytes((folder / name).read_bytes())
+        copied += 1
+    return copied
+
+
 def write_report(
     root: str | Path,
     out: str | Path,
     *,
     include_unfinished: bool = False,
+    keep_data: bool = False,
     command: str | None = None,
     extra_commands: Sequence[str] = (),
 ) -> ReportResult:
+    """The report of the runs under ``root``, written to ``out``; with ``keep_data`` also a
+    light copy of the runs in ``out/data`` (``out`` must then lie outside ``root``)."""
     root, out = Path(root), Path(out)
     if not root.is_dir():
         raise FileNotFoundError(f"{root} is not a folder of runs")
+    if keep_data and root.resolve() in [out.resolve(), *out.resolve().parents]:
+        raise ReportError(f"keeping the run data needs a report folder outside {root} (the "
+                         "copy would count as runs there): pass an --out elsewhere")
     out.mkdir(parents=True, exist_ok=True)
     sections = find_sections(root, include_unfinished)
     env = environment()
@@ -612,8 +648,15 @@ def write_report(
             "commands": commands,
         })
     blocks.append(("h2", "Reproduce"))
-    report_command = command or f"vias report {root} --out {out}"
+    report_command = command or f"vias report {root} --out {out}" + (
+        " --keep-data" if keep_data else "")
     blocks.append(("code", "\n".join([*extra_commands, report_command])))
+    if keep_data:
+        data = out / "data"
+        copied = keep_run_data(root, data)
+        blocks.append(("p", f"The configs, metrics and results of the {copied} run(s) are kept "
+                            f"in {data.name}/ (no checkpoints); `vias report {data} --out "
+                            "DIR` rebuilds this report from them."))
     blocks.append(("h2", "Environment"))
     blocks.append(("table", Table(["", "value"], [[k, v] for k, v in env.items()])))
     markdown = out / "report.md"
@@ -627,6 +670,7 @@ def write_report(
 
 __all__ = [
     "PAPER_TABLE2",
+    "ReportError",
     "ReportResult",
     "Table",
     "environment",
