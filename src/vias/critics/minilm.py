@@ -39,11 +39,11 @@ no tv in sight, "switch on the coffeepot" looks closest to "turn on the tv".
 Values are relative within a query, not calibrated returns: the best action
 of a hopeless state also gets ``q_hi``.
 
-Measured on the vias environment (states along random and optimal walks, 15
-episodes per task): the action it values most is an optimal one (highest
-planner Q*) in 64% of the states of Setup Table, 41% of Prepare Food and 36%
-of Turn on TV, against 12-13% for a random admissible action; the Spearman
-rank correlation with Q* is 0.42, 0.34 and 0.17.
+Measured by ``python benchmarks/critic_quality.py --states 60`` (states sampled by
+``vias.critics.evaluation.sample_states``): the action it values most is an optimal one
+(highest planner Q*) in 52% of the states of Setup Table, 50% of Prepare Food and 62% of
+Turn on TV, against 23-25% for a random admissible action; the Spearman rank correlation
+with Q* is 0.31, 0.55 and 0.36.
 """
 
 from __future__ import annotations
