@@ -212,3 +212,14 @@ def test_kept_data_inside_the_runs_is_refused(swept, capsys):
     assert main(["report", str(swept), "--keep-data", "--quiet"]) == 2  # default out: RUNS/report
     assert "outside" in capsys.readouterr().err
     assert not (swept / "report" / "data").exists()
+
+
+def test_curves_flat_at_zero_are_named_in_their_panel(tmp_path, tiny):
+    for method, critic in (("tdqn", None), ("tdqn-vias", "oracle:0.05")):
+        fake_run(tiny, tmp_path / f"prepare-food/{method}/x/seed0", [(0, 0.0), (200, 0.0)],
+                 steps=200, task="prepare-food", method=method, critic=critic)
+    fake_run(tiny, tmp_path / "setup-table/tdqn/none/seed0", [(0, 0.0), (200, 0.4)], steps=200)
+    write_report(tmp_path, tmp_path / "report")
+    svg = (tmp_path / "report" / "figure2.svg").read_text()
+    assert svg.count("at 0 at every evaluation:") == 1  # Prepare Food only
+    assert "TDQN+VIAS" in svg

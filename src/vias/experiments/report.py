@@ -272,6 +272,13 @@ def draw_figure(section: Section, stem: Path, title: str) -> FigureRef:
                     axis.fill_between(group.steps, group.low, group.high, color=color,
                                       alpha=0.18, linewidth=0)
             handles.setdefault(label, line)
+        flat = [(group.label if section.is_ablation else _method_label(group))
+                for group in section.groups
+                if group.task == task and len(group.mean) and not group.is_reference
+                and not group.mean.any()]
+        if len(flat) > 1:  # curves lying on top of each other at 0: say which they are
+            axis.text(0.03, 0.96, "at 0 at every evaluation:\n" + "\n".join(flat),
+                      transform=axis.transAxes, va="top", fontsize=8, color="#444444")
         axis.set_title(TASKS[task].title if task in TASKS else task)
         axis.set_xlim(0, x_max)
         axis.set_ylim(-0.03, 1.03)
@@ -284,7 +291,10 @@ def draw_figure(section: Section, stem: Path, title: str) -> FigureRef:
     figure.suptitle(title, fontsize=11)
     png, svg = stem.with_suffix(".png"), stem.with_suffix(".svg")
     figure.savefig(png, dpi=110)
-    figure.savefig(svg)
+    import matplotlib
+
+    with matplotlib.rc_context({"svg.fonttype": "none"}):  # text stays text in the SVG
+        figure.savefig(svg)
     return FigureRef(png, svg, " ".join(title.split()))
 
 
