@@ -28,6 +28,8 @@ from vias.agent.replay import PrioritizedReplay, RewardSplitReplay, UniformRepla
         ("vas_lambda", -1.0, ">= 0"),
         ("vas_lambda", float("inf"), "finite"),
         ("positive_fraction", 2.0, "[0, 1]"),
+        ("td_fit", "both", "'heads'"),
+        ("critic_fit", "both", "'heads'"),
     ],
 )
 def test_nonsense_raises_naming_field_and_range(field, value, allowed):

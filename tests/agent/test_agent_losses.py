@@ -71,6 +71,15 @@ def test_td_loss_is_per_head_huber():
     torch.testing.assert_close(got, torch.tensor([0.125, 1 / 3]))
 
 
+def test_td_loss_on_the_action_value():
+    head_q = torch.tensor([[0.5, 9.0, 7.0], [2.0, 1.0, 0.0], [3.0, 0.0, 0.0]])
+    mask = torch.tensor([[True, False, False], [True, True, True], [True, True, False]])
+    y = torch.tensor([0.0, 1.0, 0.0])
+    got = losses.td_loss(head_q, mask, y, delta=1.0, fit="action")
+    # Q(o,a): 0.5, 1.0, 1.5 -> Huber 0.125, 0, linear beyond delta: 1.5 - 0.5
+    torch.testing.assert_close(got, torch.tensor([0.125, 0.0, 1.0]))
+
+
 def test_vas_term_exactly_zero_with_zero_gradient_where_f_nan():
     head_q = torch.tensor([[0.2, 0.4, 0.0], [0.1, 0.3, 0.5]], requires_grad=True)
     mask = torch.tensor([[True, True, False], [True, True, True]])

@@ -25,6 +25,7 @@ class AgentConfig:
     target_sync_every: int = 500  # C: learner updates between target-network copies, >= 1
     grad_clip_norm: float = 5.0  # max global L2 norm of the gradient, > 0 (inf: no clipping)
     huber_delta: float = 1.0  # Huber loss: quadratic below this |TD|, linear above, > 0
+    td_fit: str = "heads"  # TD target y fitted by each used head (TDQN) or by "action" Q(o,a)
     # --- VIS / VAS (Eq. 3; Eq. 4 as a loss) and TDQN's validity loss ---
     vas_lambda: float = 0.1  # lambda = beta / alpha of Eq. 4, weight of the (f - Q)^2 term, >= 0
     beta_schedule: str = "constant"  # "constant" lambda, or "adaptive" (see losses.vas_weights)
@@ -74,6 +75,7 @@ class AgentConfig:
         _choice(c, "beta_schedule", BETA_SCHEDULES)
         _pos(c, "adaptive_tolerance")
         _choice(c, "critic_fit", CRITIC_FITS)
+        _choice(c, "td_fit", CRITIC_FITS)
         _choice(c, "heads", HEAD_KINDS)
         if c.validity_loss_weight > 0 and c.heads != "independent":
             _fail("validity_loss_weight", c.validity_loss_weight,

@@ -98,7 +98,7 @@ class TDQNLearner:
                 batch.terminated,
                 cfg.gamma,
             )
-        td = losses.td_loss(head_q, mask, y, cfg.huber_delta)
+        td = losses.td_loss(head_q, mask, y, cfg.huber_delta, cfg.td_fit)
         vas, known = losses.vas_loss(head_q, mask, batch.f, cfg.critic_fit)
         weights = losses.vas_weights(batch.f, y, cfg.vas_lambda, cfg.beta_schedule,
                                      cfg.adaptive_tolerance)

@@ -59,9 +59,14 @@ def td_targets(
 
 
 def td_loss(
-    head_q: torch.Tensor, mask: torch.Tensor, y: torch.Tensor, delta: float
+    head_q: torch.Tensor, mask: torch.Tensor, y: torch.Tensor, delta: float,
+    fit: str = "heads",
 ) -> torch.Tensor:
-    """Per-head Huber loss against the shared target y. [B]"""
+    """Huber loss against the target y [B]: the mean over the used heads of each head's loss
+    (``fit="heads"``, TDQN), or the loss of the action value Q(o, a) = mean of the used heads
+    (``fit="action"``, the quantity VIS and VAS fit with ``critic_fit="action"``)."""
+    if fit == "action":
+        return F.huber_loss(masked_mean(head_q, mask), y, reduction="none", delta=delta)
     per_head = F.huber_loss(head_q, y.unsqueeze(1).expand_as(head_q), reduction="none", delta=delta)
     return masked_mean(per_head, mask)
 
