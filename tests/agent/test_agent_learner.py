@@ -218,3 +218,14 @@ def test_q_values_for_policy():
     t = random_transition(rng)
     (q,) = lrn.q_values([t.obs], [t.next_admissible])
     assert q.shape == (len(t.next_admissible),) and q.dtype == np.float64
+
+
+def test_double_q_equals_dqn_while_online_and_target_agree_and_differs_after():
+    batch = random_batch(6)
+    dqn, double = learner(seed=3), learner(seed=3, double_q=True)
+    first_dqn, first_double = dqn.update(batch), double.update(batch)
+    assert first_double["td_loss"] == first_dqn["td_loss"]  # same networks pick the same a'
+    for _ in range(30):  # the online network moves away from the (unsynced) target
+        last_dqn, last_double = dqn.update(batch), double.update(batch)
+    assert last_double["td_loss"] != last_dqn["td_loss"]
+    assert math.isfinite(last_double["loss"])

@@ -62,6 +62,23 @@ def test_max_is_per_transition_and_empty_admissible_bootstraps_zero():
     torch.testing.assert_close(y, torch.tensor([0.45, 0.5, (0.5 + 0.8 + 0.8) / 3]))
 
 
+def test_double_q_values_the_online_networks_choice_with_the_target_network():
+    target = constant_heads()
+    acts = torch.tensor([[2, 0, 0], [3, 8, 0], [0, 3, 0]])  # target Q: 0.3, 0.6, 0.2
+    online = constant_heads(big_template=2)  # online prefers template 2 ([2, 0, 0])
+    rows = torch.zeros(3, dtype=torch.long)
+
+    def y(selector, terminated=0.0):
+        return losses.td_targets(target, rows, rows, acts, ARITY_T, torch.tensor([0.0]),
+                                 torch.tensor([terminated]), 0.9, selector).item()
+
+    assert math.isclose(y(None), 0.9 * 0.6, rel_tol=1e-6)  # DQN: max of the target, 0.6
+    assert math.isclose(y(online), 0.9 * 0.3, rel_tol=1e-6)  # Double DQN: target Q of a*
+    assert y(online, terminated=1.0) == 0.0
+    # the same network as selector gives back the plain max
+    assert math.isclose(y(target), 0.9 * 0.6, rel_tol=1e-6)
+
+
 def test_td_loss_is_per_head_huber():
     head_q = torch.tensor([[0.5, 9.0, 7.0], [2.0, 1.0, 0.0]])
     mask = torch.tensor([[True, False, False], [True, True, True]])

@@ -26,6 +26,7 @@ class AgentConfig:
     grad_clip_norm: float = 5.0  # max global L2 norm of the gradient, > 0 (inf: no clipping)
     huber_delta: float = 1.0  # Huber loss: quadratic below this |TD|, linear above, > 0
     td_fit: str = "heads"  # TD target y fitted by each used head (TDQN) or by "action" Q(o,a)
+    double_q: bool = False  # Double DQN target: the online network picks a', the target values it
     # --- VIS / VAS (Eq. 3; Eq. 4 as a loss) and TDQN's validity loss ---
     vas_lambda: float = 0.1  # lambda = beta / alpha of Eq. 4, weight of the (f - Q)^2 term, >= 0
     beta_schedule: str = "constant"  # "constant" lambda, or "adaptive" (see losses.vas_weights)

@@ -88,6 +88,8 @@ class TDQNLearner:
         q = head_q.sum(1) / mask.sum(1)  # Q(o,a) = (Q_u + Q_x + Q_y) / k
         with torch.no_grad():
             next_heads = self._target_heads(batch)
+            selector = (self.online(batch.next_tokens, batch.next_lengths)
+                        if cfg.double_q else None)
             y = losses.td_targets(
                 next_heads,
                 batch.next_index[batch.next_row],
@@ -97,6 +99,7 @@ class TDQNLearner:
                 batch.rewards,
                 batch.terminated,
                 cfg.gamma,
+                selector,
             )
         td = losses.td_loss(head_q, mask, y, cfg.huber_delta, cfg.td_fit)
         vas, known = losses.vas_loss(head_q, mask, batch.f, cfg.critic_fit)

@@ -45,6 +45,7 @@ def td_targets(
     rewards: torch.Tensor,
     terminated: torch.Tensor,
     gamma: float,
+    selector_heads: Heads | None = None,
 ) -> torch.Tensor:
     """y = r + gamma (1 - terminated) max_{a'} Q_target(o', a') over the admissible a' only. [B]
 
@@ -52,8 +53,14 @@ def td_targets(
     next_heads of each admissible next action; next_row: [M] its transition; next_actions [M, 3].
     Only ``terminated`` stops the bootstrap: a truncated episode's o' is bootstrapped.
     A transition with no admissible next action bootstraps 0.
+    With ``selector_heads`` (the online network's heads of the same o'), Double DQN:
+    y = r + gamma Q_target(o', argmax_a' Q_online(o', a')), the larger target value on ties.
     """
     q_next = action_values(next_heads, next_state_index, next_actions, arity)
+    if selector_heads is not None:
+        q_select = action_values(selector_heads, next_state_index, next_actions, arity)
+        chosen = q_select == max_per_row(q_select, next_row, len(rewards))[next_row]
+        q_next = torch.where(chosen, q_next, torch.full((), -torch.inf, dtype=q_next.dtype))
     best = max_per_row(q_next, next_row, len(rewards))
     return rewards + gamma * (1.0 - terminated) * best  # Eq. 5 (target part)
 
