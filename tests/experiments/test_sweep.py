@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -100,6 +101,62 @@ def test_interrupted_sweep_resumes_and_finished_runs_are_skipped(tmp_path, tiny)
     again = run_sweep(spec, out, workers=1)
     assert again.skipped == [run.path] and not again.done and not again.failed
     assert RunFolder(folder).result_path.stat().st_mtime_ns == result_time
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="needs /proc (Linux)")
+@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGKILL])
+def test_a_killed_sweep_leaves_no_worker_training(tmp_path, tiny, stop):
+    """Only the sweep process is signalled, not its group: its workers must stop anyway."""
+    out = tmp_path / "runs"
+    overrides = tiny_overrides(tiny, eval_every=80, checkpoint_every=80)
+    command = [sys.executable, "-m", "vias", "sweep", "--tasks", "setup-table", "--methods",
+               "tdqn", "--seeds", "0-1", "--steps", "100000", "--workers", "2", "--out",
+               str(out)]
+    for name, value in overrides.items():
+        command += ["--set", f"{name}={value}"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                               start_new_session=True)
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 120
+        metrics = [out / "setup-table/tdqn/none" / f"seed{n}" / "metrics.csv" for n in (0, 1)]
+        while not all(m.is_file() for m in metrics):  # both workers are training
+            assert process.poll() is None, process.stderr.read().decode()
+            assert time.monotonic() < deadline, "the sweep made no progress"
+            time.sleep(0.2)
+        workers = [pid for pid in _children(process.pid) if _alive(pid)]
+        assert workers, "no worker process found"
+        process.send_signal(stop)
+        code = process.wait(timeout=60)
+        assert code == (130 if stop == signal.SIGTERM else -signal.SIGKILL)
+        deadline = time.monotonic() + 30
+        while any(_alive(pid) for pid in workers):
+            assert time.monotonic() < deadline, "a worker outlived its sweep"
+            time.sleep(0.2)
+    finally:
+        for pid in [process.pid, *workers]:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_sweep_json_records_every_grid(tmp_path):

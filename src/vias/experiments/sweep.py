@@ -24,6 +24,7 @@ from __future__ import annotations
 import datetime as dt
 import json
 import os
+import threading
 import time
 import traceback
 from collections import deque
@@ -38,6 +39,7 @@ SWEEP_FILE = "sweep.json"
 LOG_FILE = "sweep-log.jsonl"
 CRASH_RETRIES = 2  # a run whose worker process dies is tried again this many times
 BACKENDS = ("local", "ray")
+PARENT_POLL_SECONDS = 1.0  # how often a local worker checks that its sweep still runs
 
 
 # -- the work of one process ------------------------------------------------------------
@@ -48,6 +50,23 @@ def init_worker() -> None:
     import torch
 
     torch.set_num_threads(1)
+
+
+def init_local_worker(sweep_pid: int) -> None:
+    """A local pool's worker: ``init_worker``, and exit when the sweep process is gone.
+
+    A sweep killed outright (SIGKILL, or SIGTERM before Python can react) cannot stop its
+    workers; without this they would train on, and a restarted sweep would start a second
+    process on the same run folder. The run resumes from its last checkpoint instead.
+    """
+    init_worker()
+
+    def watch() -> None:
+        while os.getppid() == sweep_pid:
+            time.sleep(PARENT_POLL_SECONDS)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="vias-parent-watch", daemon=True).start()
 
 
 def execute_run(config: dict[str, Any], folder: str) -> dict[str, Any]:
@@ -320,7 +339,8 @@ def _run_local(scheduler: _Scheduler, workers: int | None) -> None:
         pool = ProcessPoolExecutor(
             max_workers=min(workers, len(scheduler.queue)),
             mp_context=context,
-            initializer=init_worker,
+            initializer=init_local_worker,
+            initargs=(os.getpid(),),
             max_tasks_per_child=1,
         )
         in_flight: dict[Any, RunSpec] = {}
@@ -355,8 +375,11 @@ def _run_local(scheduler: _Scheduler, workers: int | None) -> None:
                     else:
                         scheduler.finish(run, outcome)
                 in_flight.clear()
-        except BaseException:
+        except BaseException:  # interrupted: stop the workers too (runs resume later)
+            workers_now = list(getattr(pool, "_processes", {}).values())
             pool.shutdown(wait=False, cancel_futures=True)
+            for process in workers_now:
+                process.terminate()
             raise
         pool.shutdown(wait=True)
 
