@@ -249,6 +249,7 @@ def _ablation_key(group: Aggregate) -> str:
 
 def draw_figure(section: Section, stem: Path, title: str) -> FigureRef:
     """One panel per task, success vs steps with the bootstrap band; PNG and SVG."""
+    import matplotlib
     from matplotlib.figure import Figure
 
     tasks = section.tasks or ["(no runs)"]
@@ -291,8 +292,6 @@ def draw_figure(section: Section, stem: Path, title: str) -> FigureRef:
     figure.suptitle(title, fontsize=11)
     png, svg = stem.with_suffix(".png"), stem.with_suffix(".svg")
     figure.savefig(png, dpi=110)
-    import matplotlib
-
     with matplotlib.rc_context({"svg.fonttype": "none"}):  # text stays text in the SVG
         figure.savefig(svg)
     return FigureRef(png, svg, " ".join(title.split()))
