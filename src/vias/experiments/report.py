@@ -396,12 +396,8 @@ def critic_usage(section: Section) -> Table:
     return Table(headers, rows)
 
 
-def missing_runs(section: Section) -> list[str]:
-    """Expected runs (sweep.json) that are absent or unfinished, with what is known."""
-    return [f"{path}: {state}" for path, state in _missing_states(section).items()]
-
-
 def _missing_states(section: Section) -> dict[str, str]:
+    """Expected runs (sweep.json) that are absent or unfinished: path -> what is known."""
     log = read_log(section.root)
     by_path = {run.relpath: run for run in section.all_runs}
     missing = {}
@@ -422,13 +418,15 @@ def _missing_states(section: Section) -> dict[str, str]:
     return missing
 
 
-def seed_coverage(section: Section) -> tuple[list[str], list[int]]:
+def seed_coverage(section: Section, states: dict[str, str] | None = None
+                  ) -> tuple[list[str], list[int]]:
     """The missing runs as readable lines, and the seeds whose every expected run finished.
 
     Seeds none of whose runs has started make one line ("seeds 4-9: not started ...") rather
-    than one line per run, so the report of a partly run grid stays readable.
+    than one line per run, so the report of a partly run grid stays readable. ``states``:
+    the missing runs' states when already known (``_missing_states``).
     """
-    states = _missing_states(section)
+    states = _missing_states(section) if states is None else states
     seed_of = {entry["path"]: int(entry.get("seed", -1)) for entry in expected_runs(section.root)}
     runs_of_seed: dict[int, list[str]] = {}
     for path, seed in seed_of.items():
@@ -629,13 +627,14 @@ def write_report(
             blocks.append(("p", "Totals over the runs of each row; cache hit rate = answers "
                                 "from the persistent cache / queries."))
             blocks.append(("table", usage))
-        missing = missing_runs(section)
+        states = _missing_states(section)
+        missing = [f"{path}: {state}" for path, state in states.items()]
         blocks.append(("h3", "Missing runs"))
         if section.record is None:
             blocks.append(("p", f"No {SWEEP_FILE} here: the expected runs are unknown."))
         else:
             expected = expected_runs(section.root)
-            lines, complete = seed_coverage(section)
+            lines, complete = seed_coverage(section, states)
             seeds = sorted({int(entry.get("seed", -1)) for entry in expected})
             blocks.append(("p", f"{len(missing)} of the {len(expected)} expected run(s) "
                                 "are missing or unfinished. Seeds with every run finished: "
