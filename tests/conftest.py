@@ -25,7 +25,8 @@ def tiny_config(**overrides) -> RunConfig:
         buffer_size=2000,
         per_beta_steps=200,
     )
-    shaping = ShapingConfig(vis_observations=30, vis_updates=20, vis_batch=8)
+    shaping = ShapingConfig(vis_observations=30, vis_updates=20, vis_batch=8,
+                            vis_round_observations=10)
     values = dict(
         task="setup-table",
         method="tdqn",

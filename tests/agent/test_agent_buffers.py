@@ -8,7 +8,7 @@ import pickle
 import numpy as np
 import pytest
 import torch
-from agent_testlib import random_transition
+from agent_testlib import random_admissible, random_transition
 
 from vias.agent import (
     AgentConfig,
@@ -140,3 +140,18 @@ def test_sample_errors():
         buf.sample(0, np.random.default_rng(0))
     with pytest.raises(TypeError):
         buf.add({"obs": [1]})
+
+
+def test_collate_aligns_the_critic_values_of_the_admissible_actions():
+    rng = np.random.default_rng(4)
+    fields = {**random_transition(rng).to_dict(), "admissible": random_admissible(rng, 3)}
+    asked = Transition(**{**fields, "f_admissible": [0.1, 0.5, 0.9]})
+    not_asked = random_transition(rng)
+    batch = collate([not_asked, asked], np.arange(2))
+    first = batch.adm_row == 0
+    assert torch.isnan(batch.adm_f[first]).all()
+    np.testing.assert_allclose(
+        batch.adm_f[~first].numpy(), asked.f_admissible.astype(np.float32)
+    )
+    with pytest.raises(ValueError, match="f_admissible has 1 values"):
+        Transition(**{**asked.to_dict(), "f_admissible": [0.5]})

@@ -9,12 +9,22 @@ import math
 import numpy as np
 import pytest
 import torch
-from agent_testlib import ARITY, N_OBJECTS, N_TEMPLATES, VOCAB, random_transition
+from agent_testlib import (
+    ARITY,
+    N_OBJECTS,
+    N_TEMPLATES,
+    VOCAB,
+    random_admissible,
+    random_obs,
+    random_transition,
+)
 
 from vias.agent import AgentConfig, PrioritizedReplay, TDQNLearner, Transition, collate
 from vias.agent.network import action_values
+from vias.agent.replay.init_buffer import InitBuffer
 
-SMALL = dict(embedding_dim=8, hidden_size=16, num_threads=1)
+# VAS on the taken action's f: the transitions of these tests carry f, not f_admissible
+SMALL = dict(embedding_dim=8, hidden_size=16, num_threads=1, vas_actions="taken")
 
 
 def learner(seed=0, **kw) -> TDQNLearner:
@@ -114,19 +124,25 @@ def test_vas_with_some_f_known_changes_only_through_those_rows():
     assert sa["vas_fraction"] == pytest.approx(known.float().mean().item())
 
 
+def _init_buffer(rng):
+    buffer = InitBuffer()
+    for _ in range(4):
+        adm = random_admissible(rng, 3)
+        buffer.add(random_obs(rng), adm, rng.random(3))
+    return buffer
+
+
 def test_vis_pretraining_lowers_squared_error():
     rng = np.random.default_rng(5)
-    obs = [rng.integers(2, VOCAB, size=6) for _ in range(4)]
-    acts = np.array([[0, 1, 0], [1, 2, 3], [2, 0, 0], [3, 4, 0], [4, 5, 6], [1, 7, 8]])
-    obs_rows = [obs[i % 4] for i in range(6)]  # observations repeat, as VIS passes them
-    f = np.array([0.9, 0.1, 0.5, 0.0, 0.7, 0.3])
+    init = _init_buffer(rng).batch(np.arange(4))
     lrn = learner(lr=1e-2)
-    first = lrn.pretrain_step(obs_rows, acts, f)["vis_loss"]
+    first = lrn.pretrain_step(init)["vis_loss"]
     for _ in range(80):
-        last = lrn.pretrain_step(obs_rows, acts, f)["vis_loss"]
+        last = lrn.pretrain_step(init)["vis_loss"]
     assert last < 0.05 * first
+    init.f[0] = float("nan")
     with pytest.raises(ValueError, match="NaN"):
-        lrn.pretrain_step(obs_rows, acts, np.full(6, np.nan))
+        lrn.pretrain_step(init)
     before = params(lrn.target)
     lrn.sync_target()
     assert not all(torch.equal(x, y) for x, y in zip(before, params(lrn.target), strict=True))
@@ -229,3 +245,90 @@ def test_double_q_equals_dqn_while_online_and_target_agree_and_differs_after():
         last_dqn, last_double = dqn.update(batch), double.update(batch)
     assert last_double["td_loss"] != last_dqn["td_loss"]
     assert math.isfinite(last_double["loss"])
+
+
+def _with_critic_values(transitions, rng):
+    """The transitions with a critic answer for every admissible action (some unknown)."""
+    out = []
+    for t in transitions:
+        f = rng.random(len(t.admissible))
+        f[rng.random(len(f)) < 0.3] = np.nan
+        out.append(Transition(**{**t.to_dict(), "f_admissible": f}))
+    return out
+
+
+def test_vas_on_admissible_actions_is_the_mean_over_the_answered_ones():
+    rng = np.random.default_rng(2)
+    ts = _with_critic_values([random_transition(rng) for _ in range(8)], rng)
+    batch = collate(ts, np.arange(8))
+    lrn = learner(vas_actions="admissible", vas_lambda=1.0)
+    with torch.no_grad():
+        heads = lrn.online(batch.obs_tokens, batch.obs_lengths)
+        q = action_values(heads, batch.obs_index[batch.adm_row], batch.adm_actions, lrn.arity)
+    expected = []  # naive: a loop over transitions and their actions
+    for i in range(8):
+        rows = (batch.adm_row == i).numpy()
+        f, qi = batch.adm_f.numpy()[rows], q.numpy()[rows]
+        known = ~np.isnan(f)
+        if known.any():
+            expected.append(np.mean(0.5 * (f[known] - qi[known]) ** 2))
+    stats = lrn.update(batch)
+    assert stats["vas_loss"] == pytest.approx(float(np.mean(expected)), rel=1e-5)
+    assert stats["vas_fraction"] == pytest.approx(len(expected) / 8)
+
+
+def test_vas_on_admissible_actions_moves_the_actions_not_taken():
+    rng = np.random.default_rng(3)
+    base = random_transition(rng)
+    adm = np.array([[0, 1, 0], [3, 2, 0], [1, 4, 5]])
+    t = Transition(**{**base.to_dict(), "action": (0, 1, 0), "admissible": adm,
+                      "f_admissible": [0.1, 0.9, 0.2], "terminated": True, "reward": 0.0})
+    batch = collate([t] * 4, np.arange(4))
+    taken, every = learner(lr=1e-2, vas_lambda=20.0), learner(
+        lr=1e-2, vas_lambda=20.0, vas_actions="admissible"
+    )
+
+    def q_untaken(lrn):
+        with torch.no_grad():
+            heads = lrn.online(batch.obs_tokens[:1], batch.obs_lengths[:1])
+            return float(action_values(heads, torch.tensor([0]), torch.tensor(adm[1:2]),
+                                       lrn.arity)[0])
+
+    start = q_untaken(every)
+    for _ in range(40):
+        taken.update(batch)
+        every.update(batch)
+    assert q_untaken(every) > start + 0.3  # "grab" (not taken) pulled toward its f = 0.9
+    assert abs(q_untaken(every) - 0.9) < abs(q_untaken(taken) - 0.9)
+
+
+def test_trust_scales_the_critics_terms():
+    rng = np.random.default_rng(8)
+    batch = random_batch(9, f=0.7)
+    init = _init_buffer(rng).batch(np.arange(4))
+    full, half = learner(vas_lambda=2.0, init_weight=3.0), learner(vas_lambda=1.0,
+                                                                   init_weight=1.5)
+    a, b = full.update(batch, init, trust=0.5), half.update(batch, init)
+    assert a["loss"] == pytest.approx(b["loss"], rel=1e-6)
+    for x, y in zip(params(full.online), params(half.online), strict=True):
+        torch.testing.assert_close(x, y)
+
+
+def test_init_weight_keeps_d_init_in_the_loss_and_zero_is_exactly_the_paper():
+    rng = np.random.default_rng(6)
+    batch = random_batch(7)
+    init = _init_buffer(rng).batch(np.arange(4))
+    kept, paper, plain = learner(init_weight=2.0), learner(init_weight=0.0), learner()
+    s_kept = kept.update(batch, init)
+    s_paper = paper.update(batch, init)
+    plain.update(batch)
+    for a, b in zip(params(paper.online), params(plain.online), strict=True):
+        assert torch.equal(a, b)  # weight 0: D_init is ignored
+    assert s_kept["init_loss"] > 0 and s_paper["init_loss"] == 0.0
+    assert s_kept["loss"] == pytest.approx(s_paper["loss"] + 2.0 * s_kept["init_loss"], rel=1e-5)
+    # with a large weight the updates bring the error on D_init down
+    lrn = learner(init_weight=50.0, lr=1e-2)
+    first = lrn.update(batch, init)["init_loss"]
+    for _ in range(60):
+        last = lrn.update(batch, init)["init_loss"]
+    assert last < 0.3 * first

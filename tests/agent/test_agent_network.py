@@ -66,7 +66,7 @@ def test_the_same_object_gets_template_specific_values():
     rows = torch.zeros(2, dtype=torch.long)
     one_arg = [u for u in range(N_TEMPLATES) if ARITY[u] == 1][:2]
     acts = torch.tensor([[one_arg[0], 3, 0], [one_arg[1], 3, 0]])
-    q_x = heads.scorer.values(0, heads.arg0, rows, acts[:, 0], acts[:, 1])
+    q_x = heads.scorer.values(0, heads, rows, acts[:, 0], acts[:, 1])
     assert q_x[0].item() != q_x[1].item()
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from vias.agent.tokenizer import PAD_ID, UNK_ID, Tokenizer, pad_sequences, split_words
+from vias.agent.tokenizer import FILLER_WORDS, PAD_ID, UNK_ID, Tokenizer, pad_sequences, split_words
 
 OBS = (
     "Goal: put the plate on the kitchentable. Obs: You are in the kitchen. You see a "
@@ -69,3 +69,14 @@ def test_cache_is_bounded():
     for i in range(10):
         tok.encode(f"a {i}")
     assert len(tok._cache) <= 3
+
+
+def test_skipped_words_get_no_id_and_are_left_out_and_the_state_round_trips():
+    full = Tokenizer([OBS])
+    short = Tokenizer([OBS], skip=FILLER_WORDS)
+    assert all(w not in short.ids for w in FILLER_WORDS)
+    kept = [w for w in full.decode(full.encode(OBS)).split() if w not in FILLER_WORDS]
+    assert short.decode(short.encode(OBS)).split() == kept
+    assert len(short.encode(OBS)) < len(full.encode(OBS))
+    again = Tokenizer.from_dict(short.to_dict())
+    assert np.array_equal(again.encode(OBS), short.encode(OBS))

@@ -56,7 +56,7 @@ def test_vis_from_demonstration_transcripts(tmp_path):
     out = tmp_path / "run"
     code = main(["train", "--out", str(out), "--method", "tdqn-vis", "--critic", "oracle",
                  "--steps", "0", "--eval-episodes", "2", "--demos", str(demos),
-                 "--vis-updates", "5", "--quiet"])
+                 "--vis-updates", "5", "--vis-rounds", "1", "--quiet"])
     assert code == 0
     result = json.loads((out / "result.json").read_text())
     assert 3 <= result["vis"]["vis_observations"] <= 18  # the transcripts' own observations

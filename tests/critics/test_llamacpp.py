@@ -82,3 +82,16 @@ def test_offline_llamacpp_starts_nothing(tmp_path):
     critic = make_critic("llamacpp", cache_path=tmp_path / "c.sqlite", offline=True)
     assert not critic.inner.server.running
     critic.close()
+
+
+def test_an_answer_does_not_depend_on_what_was_asked_before_or_beside_it(llama):
+    # the cache stores whatever a run computed first: a later run must get the same bits
+    first = plate_query(actions=ACTIONS)
+    other = CriticQuery("turn on the tv", "You are in the livingroom. You see a tv (off).",
+                        ("switch on the tv", "walk to the kitchen", "sit on the sofa"))
+    (alone,) = llama.score([first])
+    llama.score([other])
+    (after_other,) = llama.score([first])
+    _, in_a_batch = llama.score([other, first])
+    np.testing.assert_array_equal(alone, after_other)
+    np.testing.assert_array_equal(alone, in_a_batch)

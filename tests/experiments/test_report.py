@@ -223,3 +223,15 @@ def test_curves_flat_at_zero_are_named_in_their_panel(tmp_path, tiny):
     svg = (tmp_path / "report" / "figure2.svg").read_text()
     assert svg.count("at 0 at every evaluation:") == 1  # Prepare Food only
     assert "TDQN+VIAS" in svg
+
+
+def test_legend_columns_fit_the_figure_width():
+    from vias.experiments.report import _legend_columns
+
+    long = ["TDQN", "TDQN+VIAS [minilm]", "TDQN+VIAS [oracle:0.05]", "LLM-greedy [minilm]",
+            "LLM-greedy [oracle:0.05]"]
+    columns = _legend_columns(long, 6.0)  # one panel: 6 inches
+    assert 1 <= columns < len(long)
+    assert columns * (max(map(len, long)) + 6) <= 6.0 * 12
+    short = ["TDQN", "TDQN+RS", "TDQN+VIS", "TDQN+VAS", "TDQN+VIAS", "LLM-greedy"]
+    assert _legend_columns(short, 13.8) == 6  # three panels: one row

@@ -14,10 +14,16 @@ def test_quick_plan():
     plan = reproduce.quick_plan()
     spec = plan.spec
     assert spec.tasks == ["setup-table"] and spec.seeds == [0, 1, 2]
-    assert spec.critics == ["minilm"]
+    assert spec.critics == ["minilm", reproduce.QUICK_ORACLE]
     assert {"tdqn", "tdqn-vias"} <= set(spec.methods)
     runs = spec.expand()
-    assert {r.method for r in runs if r.method != "llm-greedy"} == {"tdqn", "tdqn-vias"}
+    learning = {(r.method, r.critic) for r in runs if r.method != "llm-greedy"}
+    assert learning == {("tdqn", None), ("tdqn-vias", "minilm"),
+                        ("tdqn-vias", reproduce.QUICK_ORACLE)}
+    for seed in (0, 1, 2):  # every method on the same seeds
+        assert {(r.method, r.critic) for r in runs if r.seed == seed} >= learning
+    assert reproduce.quick_plan(critic=reproduce.QUICK_ORACLE).spec.critics == [
+        reproduce.QUICK_ORACLE]
     assert all(r.config.steps == reproduce.QUICK_STEPS for r in runs)
     assert all(r.config.eval_every == 500 for r in runs)
     assert str(plan.out) == reproduce.QUICK_OUT

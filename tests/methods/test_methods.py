@@ -10,7 +10,7 @@ from vias.home.env import HouseholdEnv
 from vias.methods import METHODS, PAPER_METHODS, get_method
 from vias.methods.rs import shaped_reward
 from vias.methods.vas import query_interval
-from vias.methods.vis import collect, critic_query, pretrain
+from vias.methods.vis import collect, critic_query, init_buffer, pretrain
 from vias.train.loop import train
 
 
@@ -50,6 +50,7 @@ def test_llm_greedy_with_the_exact_oracle_solves_every_instance_optimally(tmp_pa
 
 
 def _learner(env, tokenizer, **config):
+    config = {"vas_actions": "taken", **config}  # the batches below carry the taken f only
     return TDQNLearner(
         AgentConfig(hidden_size=32, embedding_dim=16, **config),
         tokenizer.vocab_size,
@@ -77,9 +78,7 @@ def test_vis_pretraining_lowers_the_critic_error():
     before = error()
     summary = pretrain(
         learner,
-        tokenizer,
-        samples,
-        values,
+        init_buffer(tokenizer, samples, values),
         updates=60,
         batch_observations=8,
         rng=np.random.default_rng(1),
@@ -135,3 +134,72 @@ def test_vas_term_moves_q_toward_f_and_vanishes_where_f_is_unknown():
     assert q(with_f) > start + 0.2  # pulled toward f = 0.95
     for a, b in zip(without.online.parameters(), plain.online.parameters(), strict=True):
         assert torch.equal(a, b)  # f unknown: exactly TDQN's update
+
+
+def test_collect_with_the_agents_own_choice_skips_known_observations():
+    env = HouseholdEnv("setup-table")
+    first, _ = collect(env, 12, np.random.default_rng(0), OracleCritic(), epsilon=0.5)
+    known = {s.query.observation for s in first}
+    calls = []
+
+    def always_first(observation, info, values):
+        calls.append(observation)
+        return 0
+
+    more, values = collect(env, 8, np.random.default_rng(1), OracleCritic(), epsilon=0.0,
+                           greedy=always_first, known=known)
+    assert len(more) == len(values) == 8 and calls  # the agent chose every action
+    assert not known & {s.query.observation for s in more}
+    for sample, f in zip(more, values, strict=True):
+        assert len(f) == len(sample.admissible_ids)
+
+
+def test_vis_rounds_grow_d_init_with_the_pretrained_agents_states(tmp_path, tiny):
+    from vias.train.loop import Trainer
+
+    config = tiny(method="tdqn-vis", steps=0)
+    config.shaping.vis_rounds, config.shaping.vis_round_observations = 3, 10
+    trainer = Trainer(config, tmp_path / "vis", quiet=True)
+    trainer.run()
+    assert len(trainer.init_buffer) == config.shaping.vis_observations + 2 * 10
+    assert trainer.vis_summary["vis_rounds"] == 3
+    assert trainer.vis_summary["vis_observations"] == len(trainer.init_buffer)
+    with pytest.raises(ValueError, match="vis_round_epsilon"):
+        tiny(shaping=type(config.shaping)(vis_round_epsilon=1.5)).validate()
+
+
+def test_the_critics_bellman_residual_tells_returns_from_rankings():
+    from vias.methods.vis import critic_consistency
+
+    env = HouseholdEnv("prepare-food")
+    steps = []
+    samples, values = collect(env, 60, np.random.default_rng(3), OracleCritic(), epsilon=0.5,
+                              steps=steps)
+    answers = {s.query.observation: v for s, v in zip(samples, values, strict=True)}
+    assert critic_consistency(steps, answers, 0.9) < 0.03  # texts that hide a difference
+    noisy = OracleCritic(sigma=0.1)
+    noisy_answers = {o: noisy.score([s.query])[0] for o, s in
+                     ((s.query.observation, s) for s in samples)}
+    assert 0.05 < critic_consistency(steps, noisy_answers, 0.9) < 0.2
+    # values that only rank the actions of a state: best 0.95, the rest 0.05
+    ranking = {o: np.where(v >= v.max(), 0.95, 0.05) for o, v in answers.items()}
+    assert critic_consistency(steps, ranking, 0.9) > 0.3
+    assert np.isnan(critic_consistency([], answers, 0.9))
+
+
+def test_a_critic_whose_values_are_not_returns_is_trusted_less(tmp_path, tiny):
+    from vias.train.loop import Trainer
+
+    trust = {}
+    for critic in ("oracle", "oracle:0.3"):
+        trainer = Trainer(tiny(method="tdqn-vis", critic=critic, steps=0), tmp_path / critic,
+                          quiet=True)
+        trainer.run()
+        trust[critic] = trainer.vis_summary["critic_trust"]
+    assert trust["oracle"] == pytest.approx(1.0)  # its residual is (about) 0
+    assert 0 < trust["oracle:0.3"] < 0.5
+    constant = tiny(method="tdqn-vis", critic="oracle:0.3", steps=0)
+    constant.agent.critic_trust = "constant"
+    trainer = Trainer(constant, tmp_path / "constant", quiet=True)
+    trainer.run()
+    assert trainer.vis_summary["critic_trust"] == 1.0

@@ -23,3 +23,16 @@ def test_vis_with_the_exact_oracle_starts_warm(tmp_path):
     assert row["step"] == 0
     assert row["success_rate"] >= 0.9
     assert row["mean_length"] <= 1.5 * row["optimal_length"]
+
+
+@pytest.mark.slow
+def test_vis_with_the_exact_oracle_keeps_its_head_start_on_prepare_food(tmp_path):
+    # Before D_init stayed in the loss, this fell from 0.7 to 0.0 within the first 125
+    # updates: TD fitted the states the near-random behaviour visits, and the values of the
+    # states and actions it does not visit, those on the greedy path, drifted away.
+    config = RunConfig(task="prepare-food", method="tdqn-vis", critic="oracle", steps=2000,
+                       eval_every=500, seed=0)
+    rows = train(config, tmp_path / "vis", quiet=True).metrics
+    success = [row["success_rate"] for row in rows]
+    assert success[0] >= 0.8, success
+    assert min(success[1:]) >= success[0] - 0.2, success

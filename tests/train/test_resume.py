@@ -73,6 +73,8 @@ def _cli(out, config):
         str(config.shaping.vis_updates),
         "--vis-batch",
         str(config.shaping.vis_batch),
+        "--vis-round-observations",
+        str(config.shaping.vis_round_observations),
     ]
 
 

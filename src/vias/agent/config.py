@@ -11,6 +11,8 @@ REPLAY_KINDS = ("prioritized", "uniform", "reward_split")
 POLICIES = ("softmax", "epsilon_greedy", "greedy")
 BETA_SCHEDULES = ("constant", "adaptive")
 CRITIC_FITS = ("action", "heads")
+VAS_ACTIONS = ("taken", "admissible")
+TRUST_KINDS = ("consistency", "constant")
 HEAD_KINDS = ("conditioned", "independent")
 
 
@@ -32,6 +34,15 @@ class AgentConfig:
     beta_schedule: str = "constant"  # "constant" lambda, or "adaptive" (see losses.vas_weights)
     adaptive_tolerance: float = 0.25  # adaptive schedule: |f - y| at which the weight is 1/e, > 0
     critic_fit: str = "action"  # VIS/VAS fit f to "action" Q(o,a) (head mean) or to each of "heads"
+    vas_actions: str = "admissible"  # VAS on every "admissible" action the query answered (a
+    #   query scores them all), or on the "taken" action's f only (the paper's form)
+    init_weight: float = 4.0  # weight of Eq. 3 on D_init during training, >= 0 (0: the paper)
+    init_batch: int = 16  # D_init observations (all their actions) per update, >= 1
+    critic_trust: str = "consistency"  # "consistency": the critic's terms in training (lambda,
+    #   init_weight) x exp(-(e / trust_tolerance)^2), e its own Bellman residual over VIS's
+    #   collection (values that are not returns fade); "constant": as given
+    trust_tolerance: float = 0.1  # residual at which the critic's terms fall to 1/e, > 0
+    fresh_optimizer: bool = True  # training starts with a fresh Adam after VIS (the paper: no)
     validity_loss_weight: float = 0.0  # TDQN's BCE on admissible templates/objects, >= 0
     # --- action selection ---
     policy: str = "softmax"  # "softmax" (paper), "epsilon_greedy" or "greedy"
@@ -42,9 +53,12 @@ class AgentConfig:
     # --- network ---
     heads: str = "conditioned"  # argument heads see the template, or TDQN's "independent" ones
     goal_encoder: bool = True  # a second GRU over the goal sentence (needs the "obs" marker)
+    # argument heads see where the object is named (goal, room, ...); conditioned heads only
+    mentions: bool = True
     embedding_dim: int = 64  # word embedding size, >= 1
     hidden_size: int = 128  # GRU and MLP width, >= 1
     max_tokens: int = 128  # observation tokens kept (the rest is cut), >= 1
+    drop_fillers: bool = False  # leave articles and fixed phrases out of the agent's tokens
     # --- replay ---
     replay: str = "prioritized"  # "prioritized" (paper), "uniform" or "reward_split" (TDQN)
     buffer_size: int = 50_000  # transitions kept, >= 1
@@ -76,6 +90,11 @@ class AgentConfig:
         _choice(c, "beta_schedule", BETA_SCHEDULES)
         _pos(c, "adaptive_tolerance")
         _choice(c, "critic_fit", CRITIC_FITS)
+        _choice(c, "vas_actions", VAS_ACTIONS)
+        _min(c, "init_weight", 0.0)
+        _choice(c, "critic_trust", TRUST_KINDS)
+        _pos(c, "trust_tolerance")
+        _int_min(c, "init_batch", 1)
         _choice(c, "td_fit", CRITIC_FITS)
         _choice(c, "heads", HEAD_KINDS)
         if c.validity_loss_weight > 0 and c.heads != "independent":

@@ -1,10 +1,14 @@
 """TDQNLearner: online and target networks, Adam, and the TDQN + VIAS updates.
 
-    update(batch):   Huber TD per head (Eq. 5 target, max over admissible a' only)
-                     + vas_lambda * (f - Q)^2 / 2 where f is known (Eq. 4 as a loss)
+    update(batch[, init]):
+                     Huber TD per head (Eq. 5 target, max over admissible a' only)
+                     + vas_lambda * (f - Q)^2 / 2 where f is known (Eq. 4 as a loss), on the
+                       taken action or on every admissible action the query answered
                      + validity_loss_weight * TDQN's validity BCE (optional),
-                     importance-weighted; gradient-norm clipping; target copy every C updates.
-    pretrain_step:   VIS, Eq. 3: (f - Q(o, a))^2 on every head the action uses.
+                     importance-weighted;
+                     + init_weight * (f - Q)^2 on a sample of D_init (Eq. 3 kept in the loss);
+                     gradient-norm clipping; target copy every C updates.
+    pretrain_step:   VIS, Eq. 3: (f - Q(o, a))^2 over a sample of D_init.
 
 See ``vias.agent.losses`` for the exact terms.
 """
@@ -20,11 +24,12 @@ import torch
 
 from vias.agent import losses
 from vias.agent.config import AgentConfig
+from vias.agent.mentions import MentionIndex
 from vias.agent.network import Heads, TDQNNetwork, arity_tensor, head_values
 from vias.agent.policy import score_actions
-from vias.agent.replay.base import Batch, dedup_sequences
+from vias.agent.replay.base import Batch
+from vias.agent.replay.init_buffer import InitBatch
 from vias.agent.runtime import torch_setup
-from vias.agent.tokenizer import pad_sequences
 
 
 class TDQNLearner:
@@ -37,6 +42,7 @@ class TDQNLearner:
         template_arity: Sequence[int],
         seed: int = 0,
         goal_token: int | None = None,
+        mentions: MentionIndex | None = None,
     ):
         if len(template_arity) != n_templates:
             raise ValueError(
@@ -56,6 +62,7 @@ class TDQNLearner:
                 config.hidden_size,
                 heads=config.heads,
                 goal_token=goal_token if config.goal_encoder else None,
+                mentions=mentions if config.mentions and config.heads == "conditioned" else None,
             )
         self.target = copy.deepcopy(self.online).requires_grad_(False)
         self.optimizer = _adam(self.online.parameters(), config.lr)
@@ -72,14 +79,17 @@ class TDQNLearner:
         return score_actions(self.online, obs_tokens, admissible, self.arity)
 
     # ---------------------------------------------------------------- learning
-    def update(self, batch: Batch) -> dict[str, Any]:
-        """One gradient step on a replay batch.
+    def update(self, batch: Batch, init: InitBatch | None = None,
+               trust: float = 1.0) -> dict[str, Any]:
+        """One gradient step on a replay batch (and, with ``init``, on a sample of D_init).
+        ``trust`` scales the critic's terms, vas_lambda and init_weight.
 
         Returns floats, all from before the step: ``loss`` (the minimised total), ``td_loss``
         (mean per-head Huber term), ``vas_loss`` (mean (f - Q)^2 / 2 over the transitions with
-        a known f, before lambda), ``vas_fraction`` (share of those), ``validity_loss``,
-        ``mean_q`` (mean Q(o, a)), ``mean_abs_td``, ``grad_norm`` (before clipping); and
-        ``td_errors``, a numpy array [B] of |y - Q(o, a)| of the full action, for
+        a known f, before lambda), ``vas_fraction`` (share of those), ``init_loss`` (mean
+        (f - Q)^2 over the D_init pairs, before init_weight), ``validity_loss``, ``mean_q``
+        (mean Q(o, a)), ``mean_abs_td``, ``grad_norm`` (before clipping); and ``td_errors``,
+        a numpy array [B] of |y - Q(o, a)| of the full action, for
         ``buffer.update_priorities(batch.indices, stats.pop("td_errors"))``.
         """
         cfg = self.config
@@ -102,11 +112,24 @@ class TDQNLearner:
                 selector,
             )
         td = losses.td_loss(head_q, mask, y, cfg.huber_delta, cfg.td_fit)
-        vas, known = losses.vas_loss(head_q, mask, batch.f, cfg.critic_fit)
-        weights = losses.vas_weights(batch.f, y, cfg.vas_lambda, cfg.beta_schedule,
+        if cfg.vas_actions == "admissible":
+            adm_q, adm_mask = head_values(
+                heads, batch.obs_index[batch.adm_row], batch.adm_actions, self.arity
+            )
+            vas, known = losses.vas_loss_admissible(
+                adm_q, adm_mask, batch.adm_f, batch.adm_row, len(batch), cfg.critic_fit
+            )
+        else:
+            vas, known = losses.vas_loss(head_q, mask, batch.f, cfg.critic_fit)
+        weights = losses.vas_weights(batch.f, y, trust * cfg.vas_lambda, cfg.beta_schedule,
                                      cfg.adaptive_tolerance)
         per_sample = td + weights * vas  # Eq. 4 as a loss
         loss = (batch.weights * per_sample).mean()
+        init_loss = torch.zeros(())
+        init_weight = trust * cfg.init_weight
+        if init is not None and init_weight > 0:
+            init_loss = self._init_loss(init)  # Eq. 3 on D_init, kept during training
+            loss = loss + init_weight * init_loss
         validity = torch.zeros(())
         if cfg.validity_loss_weight > 0 and len(batch.adm_row):
             validity = losses.validity_loss(
@@ -126,6 +149,7 @@ class TDQNLearner:
                     td.mean(),
                     vas.sum() / n_known.clamp(min=1),
                     validity,
+                    init_loss,
                     q.mean(),
                     abs_td.mean(),
                     grad_norm,
@@ -137,6 +161,7 @@ class TDQNLearner:
             "td_loss",
             "vas_loss",
             "validity_loss",
+            "init_loss",
             "mean_q",
             "mean_abs_td",
             "grad_norm",
@@ -146,25 +171,26 @@ class TDQNLearner:
         out["td_errors"] = abs_td.numpy()
         return out
 
-    def pretrain_step(
-        self, obs: Sequence[np.ndarray], actions: np.ndarray, f: np.ndarray
-    ) -> dict[str, float]:
-        """One VIS step (Eq. 3) on (o, a, f) triples: minimise (f - Q_h(o, a))^2 on every head
-        the action uses. Call ``sync_target()`` after pre-training."""
-        actions_t = torch.as_tensor(np.asarray(actions, dtype=np.int64)).reshape(-1, 3)
-        f_t = torch.as_tensor(np.asarray(f, dtype=np.float32))
-        if len(obs) != len(actions_t) or len(f_t) != len(actions_t):
-            raise ValueError("pretrain_step: obs, actions and f must have the same length")
-        if bool(torch.isnan(f_t).any()):
-            raise ValueError("pretrain_step: f has NaN (pre-train only on answered pairs)")
-        # the same observation usually comes with many actions: encode each distinct one once
-        unique, index, _ = dedup_sequences([np.asarray(o, dtype=np.int64) for o in obs])
-        heads = self.online(*pad_sequences(unique))
-        head_q, mask = head_values(heads, torch.from_numpy(index), actions_t, self.arity)
-        loss = losses.vis_loss(head_q, mask, f_t, self.config.critic_fit).mean()  # Eq. 3
+    def pretrain_step(self, init: InitBatch) -> dict[str, float]:
+        """One VIS step (Eq. 3) on a sample of D_init: minimise (f - Q(o, a))^2.
+        Call ``sync_target()`` after pre-training."""
+        loss = self._init_loss(init)
         grad_norm = self._step(loss)
         self.n_pretrain_steps += 1
         return {"vis_loss": float(loss.detach()), "grad_norm": float(grad_norm)}
+
+    def _init_loss(self, init: InitBatch) -> torch.Tensor:
+        """Eq. 3: mean over the pairs of (f - Q(o, a))^2 (of each used head with
+        ``critic_fit="heads"``)."""
+        if bool(torch.isnan(init.f).any()):
+            raise ValueError("D_init has NaN values (keep only the answered pairs)")
+        heads = self.online(init.obs_tokens, init.obs_lengths)
+        head_q, mask = head_values(heads, init.obs_index, init.actions, self.arity)
+        return losses.vis_loss(head_q, mask, init.f, self.config.critic_fit).mean()  # Eq. 3
+
+    def reset_optimizer(self) -> None:
+        """A fresh Adam (moments and step count at zero), the parameters kept."""
+        self.optimizer = _adam(self.online.parameters(), self.config.lr)
 
     def sync_target(self) -> None:
         """Copy the online network into the target network."""
@@ -197,7 +223,8 @@ class TDQNLearner:
             flat = torch.cat(fresh[:3], 1)
             for j, row in zip(missing, flat, strict=True):
                 cache[batch.next_keys[j]] = row
-        return self.target.heads_from_rows(torch.stack([cache[key] for key in batch.next_keys]))
+        rows = torch.stack([cache[key] for key in batch.next_keys])
+        return self.target.heads_from_rows(rows, batch.next_tokens)
 
     # ------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:

@@ -1,13 +1,15 @@
 """The loss terms of TDQN + VIAS, each per transition ([B]) so the learner can weight them.
 
-Per-head TD (as TDQN): the target y of an action is applied to every head the action uses,
-not only to their mean. The VAS and VIS terms do the same with the critic's f in place of y,
-so every head of the action is pulled toward f and hence so is Q(o, a), their mean.
+Per-head TD (as TDQN, ``td_fit="heads"``): the target y of an action is applied to every
+head the action uses, not only to their mean; ``td_fit="action"`` fits the mean Q(o, a).
+The VAS and VIS terms fit the critic's f to Q(o, a) (``critic_fit="action"``) or to each
+used head (``critic_fit="heads"``).
 
     y = r + gamma * (1 - terminated) * max_{a' admissible in o'} Q_target(o', a')   # Eq. 5
     TD term:  mean over used heads h of Huber(Q_h(o, a) - y)
-    VAS term: mean over used heads of (f - Q_h(o, a))^2 / 2, only where f is known   # Eq. 4
-    VIS loss: mean over used heads of (f - Q_h(o, a))^2                              # Eq. 3
+    VAS term: (f - Q(o, a))^2 / 2, only where f is known                             # Eq. 4
+              (or the mean of it over every admissible action of o the critic answered)
+    VIS loss: (f - Q(o, a))^2                                                        # Eq. 3
 
 Eq. 4, Q <- Q + alpha TD + beta (f - Q), is one gradient step of
 Huber(TD) + lambda (f - Q)^2 / 2 with lambda = beta / alpha: inside Huber's quadratic zone
@@ -98,6 +100,23 @@ def vas_loss(
     f_safe = torch.where(known, f, torch.zeros((), dtype=f.dtype))  # NaN must not reach autograd
     term = 0.5 * critic_error(head_q, mask, f_safe, fit)
     return torch.where(known, term, torch.zeros((), dtype=term.dtype)), known
+
+
+def vas_loss_admissible(
+    adm_q: torch.Tensor, adm_mask: torch.Tensor, adm_f: torch.Tensor, adm_row: torch.Tensor,
+    n_rows: int, fit: str = "action",
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The VAS term over every admissible action of o that the query answered: per transition,
+    the mean of (f - Q(o, a'))^2 / 2 over its a' with a known f; 0 where none is known.
+
+    adm_q, adm_mask: head values of the admissible actions [K, 3]; adm_f [K]; adm_row [K]
+    their transition. Returns the term [n_rows] and the bool mask of rows with a known f.
+    """
+    term, known = vas_loss(adm_q, adm_mask, adm_f, fit)
+    total = term.new_zeros(n_rows).index_add(0, adm_row, term)
+    count = torch.zeros(n_rows, dtype=term.dtype).index_add(0, adm_row, known.to(term.dtype))
+    has = count > 0
+    return torch.where(has, total / count.clamp(min=1), torch.zeros((), dtype=term.dtype)), has
 
 
 def vas_weights(

@@ -8,7 +8,7 @@ The value of a full action a = (u, x, y) is the mean of the heads its template u
 Q(o, a) = (Q_u + Q_x + Q_y) / k, with k = 1 + arity(u) (arity 0: Q_u alone; 1: Q_u and Q_x).
 Object id 0 means "no object" and fills unused slots.
 
-Two choices depart from the original TDQN, each with the original as an option:
+Three choices depart from the original TDQN, each with the original as an option:
 - ``heads="conditioned"`` (default): the argument heads see the template, Q_x = w_x .
   relu(A z + e_u) + b_x, so "grab the plate" and "put the plate on ..." get their own object
   values; ``heads="independent"`` is TDQN's Q_x = w_x . z + b_x shared by every template.
@@ -18,6 +18,9 @@ Two choices depart from the original TDQN, each with the original as an option:
 - ``goal_token`` (the id of "obs"): a second GRU reads the goal sentence alone, so what is
   asked for does not have to survive 60 tokens of room description in the first GRU's
   state. The original TDQN likewise runs four GRUs over four strings.
+- ``mentions`` (a ``MentionIndex``): the argument heads also see where the object is named
+  in the text (goal, description, held, previous action; see ``vias.agent.mentions``):
+  Q_x = w_x . relu(h_o + e_u + M m(o, x)) + b_x.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from vias.agent.gru import PackedLayout, packed_gru
+from vias.agent.mentions import MentionIndex
 
 # Without gradients, nn.GRU's C++ loop beats the packed Python loop on small batches
 # (acting: one state); from this many sequences on, the packed GRU is faster.
@@ -51,20 +55,26 @@ class Heads(NamedTuple):
     arg0: torch.Tensor  # [B, n_objects] or [B, hidden]
     arg1: torch.Tensor  # [B, n_objects] or [B, hidden]
     scorer: ConditionedArgs | None = None
+    tokens: torch.Tensor | None = None  # [B, T] the observations, when the scorer reads them
 
 
 class ConditionedArgs:
-    """Q_x(o, x | u) = w_x . relu(h_o + e_u) + b_x for the argument slots of a network."""
+    """Q_x(o, x | u) = w_x . relu(h_o + e_u [+ M m(o, x)]) + b_x for the argument slots."""
 
     def __init__(self, net: TDQNNetwork):
         self.net = net
 
-    def values(self, slot: int, features: torch.Tensor, rows: torch.Tensor,
+    def values(self, slot: int, heads: Heads, rows: torch.Tensor,
                templates: torch.Tensor, objects: torch.Tensor) -> torch.Tensor:
         net = self.net
+        features = (heads.arg0, heads.arg1)[slot]
         context = (net.arg0_template, net.arg1_template)[slot].weight[templates]
         out = (net.arg0_head, net.arg1_head)[slot]
-        hidden = F.relu(features[rows] + context)
+        hidden = features[rows] + context
+        if net.mentions is not None:
+            named = net.mentions.features(heads.tokens[rows], objects)
+            hidden = hidden + (net.arg0_mention, net.arg1_mention)[slot](named)
+        hidden = F.relu(hidden)
         return (hidden * out.weight[objects]).sum(1) + out.bias[objects]
 
 
@@ -86,6 +96,7 @@ class TDQNNetwork(nn.Module):
         recurrence: str = "packed",
         heads: str = "conditioned",
         goal_token: int | None = None,
+        mentions: MentionIndex | None = None,
     ):
         super().__init__()
         if recurrence not in ("packed", "native"):
@@ -111,6 +122,14 @@ class TDQNNetwork(nn.Module):
             self.arg0_template = nn.Embedding(n_templates, hidden_size)
             self.arg1_template = nn.Embedding(n_templates, hidden_size)
             self.scorer = ConditionedArgs(self)
+        if mentions is not None and not self.conditioned:
+            raise ValueError("mentions need conditioned heads")
+        self.mentions = mentions
+        if mentions is not None:
+            self.arg0_mention = nn.Linear(mentions.n_features, hidden_size, bias=False)
+            self.arg1_mention = nn.Linear(mentions.n_features, hidden_size, bias=False)
+            for layer in (self.arg0_mention, self.arg1_mention):
+                nn.init.zeros_(layer.weight)  # start as the network without them
 
     @property
     def arg_width(self) -> int:
@@ -157,14 +176,18 @@ class TDQNNetwork(nn.Module):
         z = F.relu(self.hidden(self.encode(tokens, lengths)))
         if self.conditioned:
             return Heads(self.template_head(z), self.arg0_features(z), self.arg1_features(z),
-                         self.scorer)
+                         self.scorer, tokens if self.mentions is not None else None)
         return Heads(self.template_head(z), self.arg0_head(z), self.arg1_head(z))
 
-    def heads_from_rows(self, rows: torch.Tensor) -> Heads:
-        """Heads from rows of ``torch.cat(heads[:3], 1)`` (the learner's target cache)."""
+    def heads_from_rows(self, rows: torch.Tensor, tokens: torch.Tensor | None = None) -> Heads:
+        """Heads from rows of ``torch.cat(heads[:3], 1)`` (the learner's target cache), with
+        the observations' tokens [B, T] when the argument heads read them."""
         n_t, width = self.template_head.out_features, self.arg_width
         template, arg0, arg1 = rows.split([n_t, width, width], 1)
-        return Heads(template, arg0, arg1, self.scorer if self.conditioned else None)
+        if self.mentions is not None and tokens is None:
+            raise ValueError("heads_from_rows: this network reads the tokens; pass them")
+        return Heads(template, arg0, arg1, self.scorer if self.conditioned else None,
+                     tokens if self.mentions is not None else None)
 
 
 def arity_tensor(template_arity: Sequence[int] | np.ndarray | torch.Tensor) -> torch.Tensor:
@@ -190,8 +213,8 @@ def head_values(
     if heads.scorer is None:
         q_x, q_y = heads.arg0[state_index, x], heads.arg1[state_index, y]
     else:
-        q_x = heads.scorer.values(0, heads.arg0, state_index, u, x)
-        q_y = heads.scorer.values(1, heads.arg1, state_index, u, y)
+        q_x = heads.scorer.values(0, heads, state_index, u, x)
+        q_y = heads.scorer.values(1, heads, state_index, u, y)
     values = torch.stack([heads.template[state_index, u], q_x, q_y], 1)
     # where, not multiply: an unused head's value may be anything (inf included)
     return torch.where(mask, values, torch.zeros((), dtype=values.dtype)), mask

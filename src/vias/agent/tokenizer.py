@@ -2,6 +2,9 @@
 
 Text is lowercased and split on anything that is not a letter or a digit, so
 "kitchentable, (257)" gives ["kitchentable", "257"]. Id 0 is padding, id 1 an unknown word.
+Words given as ``skip`` get no id and are left out (``FILLER_WORDS``: the articles and the
+fixed phrasing of the paper's observation text, which tell the agent nothing; without them
+an observation is about 40% shorter, and so is the recurrence that reads it).
 Observations repeat a lot, so ``encode`` keeps a cache of the texts it has seen; cached arrays
 are read-only and shared, which also lets a replay buffer store a repeated observation once.
 """
@@ -21,6 +24,8 @@ PAD_TOKEN = "<pad>"
 UNK_TOKEN = "<unk>"
 
 _WORD = re.compile(r"[^\W_]+")  # runs of letters and digits
+# "Goal: put the plate on the kitchentable. Obs: You are in the kitchen. You see a ..."
+FILLER_WORDS = ("a", "an", "the", "some", "you", "are", "see", "it", "goal", "action")
 
 
 def split_words(text: str) -> list[str]:
@@ -35,10 +40,12 @@ class Tokenizer:
     ids do not depend on the order the environment lists its words in).
     """
 
-    def __init__(self, vocabulary: Iterable[str], max_len: int = 128, cache_size: int = 100_000):
+    def __init__(self, vocabulary: Iterable[str], max_len: int = 128, cache_size: int = 100_000,
+                 skip: Iterable[str] = ()):
         if max_len < 1:
             raise ValueError(f"Tokenizer max_len must be >= 1, got {max_len}")
-        words = sorted({w for text in vocabulary for w in split_words(text)})
+        self.skip = frozenset(w.lower() for w in skip)
+        words = sorted({w for text in vocabulary for w in split_words(text)} - self.skip)
         self.words: list[str] = [PAD_TOKEN, UNK_TOKEN, *words]
         self.ids: dict[str, int] = {w: i for i, w in enumerate(self.words)}
         self.max_len = int(max_len)
@@ -53,10 +60,9 @@ class Tokenizer:
         """Token ids of ``text`` (at most ``max_len``, truncated at the end), read-only int64."""
         ids = self._cache.get(text)
         if ids is None:
-            get = self.ids.get
-            ids = np.array(
-                [get(w, UNK_ID) for w in split_words(text)[: self.max_len]], dtype=np.int64
-            )
+            get, skip = self.ids.get, self.skip
+            words = [w for w in split_words(text) if w not in skip]
+            ids = np.array([get(w, UNK_ID) for w in words[: self.max_len]], dtype=np.int64)
             ids.setflags(write=False)
             if len(self._cache) >= self.cache_size:
                 self._cache.clear()
@@ -72,11 +78,12 @@ class Tokenizer:
         return " ".join(self.words[i] for i in ids if i != PAD_ID)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"words": list(self.words[2:]), "max_len": self.max_len}
+        return {"words": list(self.words[2:]), "max_len": self.max_len,
+                "skip": sorted(self.skip)}
 
     @classmethod
     def from_dict(cls, state: dict[str, Any]) -> Tokenizer:
-        tokenizer = cls(state["words"], max_len=state["max_len"])
+        tokenizer = cls(state["words"], max_len=state["max_len"], skip=state.get("skip", ()))
         if tokenizer.words[2:] != list(state["words"]):
             raise ValueError("Tokenizer.from_dict: the stored words are not a valid vocabulary")
         return tokenizer

@@ -11,15 +11,18 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "reproduce",
         help="run the paper's experiment and write its report (--quick: a few minutes)",
-        description="--quick: TDQN vs TDQN+VIAS on Setup Table, 3 seeds, short runs, the "
-        "embedded minilm critic, LLM-greedy as reference (a few minutes on 2 cores). "
+        description="--quick: on Setup Table, 3 seeds, short runs: TDQN, TDQN+VIAS with the "
+        "embedded critic (--critic, default minilm) and TDQN+VIAS with the planner oracle at "
+        "noise 0.05 (not a language model), LLM-greedy as reference (a few minutes on 2 "
+        "cores). "
         "Without --quick: the paper's Figure 2 grid (3 tasks x 5 methods x 10 seeds x 20000 "
         "steps). Reruns skip finished runs and resume interrupted ones.",
     )
     parser.add_argument("--quick", action="store_true", help="the few-minute version")
     parser.add_argument("--out", help="runs folder (default runs/reproduce-quick with "
                         "--quick, runs/reproduce without)")
-    parser.add_argument("--critic", default="minilm", help="critic spec (default minilm)")
+    parser.add_argument("--critic", default="minilm", help="critic spec (default minilm); "
+                        "--quick adds oracle:0.05 beside it")
     parser.add_argument("--workers", type=int, help="runs at a time (default: CPU count)")
     parser.add_argument("--backend", choices=("local", "ray"), default="local")
     parser.add_argument("--address", help="ray: cluster address")

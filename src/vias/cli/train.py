@@ -68,9 +68,10 @@ def run(args) -> int:
 
 def play_checkpoint(args) -> int:
     """An episode of a learned policy: its choices, the Q of the best alternatives, programs."""
-    from vias.agent import TDQNLearner, Tokenizer
+    from vias.agent import Tokenizer
     from vias.home.env import HouseholdEnv
     from vias.train import checkpoint as ckpt
+    from vias.train.build import build_learner
     from vias.train.folder import RunFolder
 
     folder = RunFolder(args.checkpoint)
@@ -82,14 +83,7 @@ def play_checkpoint(args) -> int:
         print(f"note: the policy was trained on {config.task}; playing {args.task}")
     env = HouseholdEnv(args.task or config.task, split=args.split, scene=args.scene)
     tokenizer = Tokenizer.from_dict(saved["tokenizer"])
-    learner = TDQNLearner(
-        config.agent,
-        tokenizer.vocab_size,
-        len(env.templates),
-        len(env.object_vocabulary),
-        env.template_arity,
-        goal_token=tokenizer.ids.get("obs"),
-    )
+    learner = build_learner(config.agent, tokenizer, env)
     learner.load_state_dict(saved["learner"])
     observation, info = env.reset(options={"instance_seed": args.seed})
     print(

@@ -48,6 +48,7 @@ with Q* is 0.31, 0.55 and 0.36.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import json
 import re
@@ -87,7 +88,7 @@ def minilm_model_dir() -> Path:
 class MiniLMEncoder:
     """all-MiniLM-L6-v2 sentence embeddings (mean pooling, L2-normalised), CPU, no download."""
 
-    def __init__(self, model_dir: Path | None = None, *, batch_size: int = 128) -> None:
+    def __init__(self, model_dir: Path | None = None) -> None:
         try:
             import torch
             from safetensors.torch import load_file
@@ -98,7 +99,6 @@ class MiniLMEncoder:
             ) from None
         self._torch = torch
         self.model_dir = model_dir or minilm_model_dir()
-        self.batch_size = batch_size
         config = json.loads((self.model_dir / "config.json").read_text())
         self.hidden = int(config["hidden_size"])
         self.heads = int(config["num_attention_heads"])
@@ -153,25 +153,37 @@ class MiniLMEncoder:
         return torch.nn.functional.normalize(pooled, p=2, dim=1)
 
     def encode(self, texts: Sequence[str]) -> np.ndarray:
-        """Unit-norm embeddings, float32 array of shape (len(texts), 384)."""
+        """Unit-norm embeddings, float32 array of shape (len(texts), 384).
+
+        Each text is encoded on its own, unpadded: batching texts of different lengths (or
+        the same text beside different others) changes the shapes of the matrix products and
+        with them the last bits of the result, and a run whose critic answers depend on what
+        else was encoded would depend on the state of the cache. One text, one vector. For
+        the same reason the encoder always computes on one torch thread (the thread count
+        changes how the sums are split); the process's setting is restored afterwards.
+        """
         torch = self._torch
         out = np.zeros((len(texts), self.hidden), dtype=np.float32)
         if not texts:
             return out
         encodings = self.tokenizer.encode_batch(list(texts))
-        order = sorted(range(len(texts)), key=lambda i: len(encodings[i].ids))  # less padding
-        with self._lock, torch.inference_mode():
-            for start in range(0, len(order), self.batch_size):
-                idx = order[start : start + self.batch_size]
-                length = max(len(encodings[i].ids) for i in idx)
-                ids = torch.zeros((len(idx), length), dtype=torch.long)
-                mask = torch.zeros((len(idx), length), dtype=torch.long)
-                for row, i in enumerate(idx):
-                    tokens = encodings[i].ids
-                    ids[row, : len(tokens)] = torch.tensor(tokens, dtype=torch.long)
-                    mask[row, : len(tokens)] = 1
-                out[idx] = self._forward(ids, mask).numpy()
+        with self._lock, torch.inference_mode(), _one_torch_thread(torch):
+            for i, encoding in enumerate(encodings):
+                ids = torch.tensor([encoding.ids], dtype=torch.long)
+                out[i] = self._forward(ids, torch.ones_like(ids)).numpy()[0]
         return out
+
+
+@contextlib.contextmanager
+def _one_torch_thread(torch):
+    previous = torch.get_num_threads()
+    if previous != 1:
+        torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        if previous != 1:
+            torch.set_num_threads(previous)
 
 
 def observation_core(observation: str) -> str:
@@ -185,8 +197,8 @@ class MiniLMCritic(Critic):
 
     Options: ``tau`` (softmax temperature, 0.1), ``q_lo`` / ``q_hi`` (value range, 0.05 / 0.95),
     ``obs_weight`` (weight of the observation similarity, 0), ``max_cached_texts`` (size of
-    the in-memory embedding cache), ``num_threads`` (if given, ``torch.set_num_threads``;
-    by default the process's torch setting is left alone).
+    the in-memory embedding cache). The encoder computes on one torch thread whatever the
+    process's setting, so a text gets the same vector in every process.
     """
 
     name = "minilm"
@@ -201,7 +213,6 @@ class MiniLMCritic(Critic):
         q_hi: float = 0.95,
         obs_weight: float = 0.0,
         max_cached_texts: int = 200_000,
-        num_threads: int | None = None,
         model_dir: str | Path | None = None,
     ) -> None:
         super().__init__()
@@ -220,7 +231,6 @@ class MiniLMCritic(Critic):
             f"obs={self.obs_weight:g}"
         )
         self.max_cached_texts = max_cached_texts
-        self.num_threads = num_threads
         self._model_dir = Path(model_dir) if model_dir else None
         self._encoder: MiniLMEncoder | None = None
         self._embeddings: dict[str, np.ndarray] = {}
@@ -232,10 +242,6 @@ class MiniLMCritic(Critic):
     def encoder(self) -> MiniLMEncoder:
         with self._load_lock:
             if self._encoder is None:
-                if self.num_threads is not None:
-                    import torch
-
-                    torch.set_num_threads(self.num_threads)
                 self._encoder = MiniLMEncoder(self._model_dir)
             return self._encoder
 
@@ -249,7 +255,8 @@ class MiniLMCritic(Critic):
         return out
 
     def embed(self, texts: Sequence[str]) -> np.ndarray:
-        """Embeddings of ``texts`` through the in-memory cache; new texts in one encoder call."""
+        """Embeddings of ``texts`` through the in-memory cache (a text's vector does not depend
+        on the other texts or on what was encoded before)."""
         new = [t for t in dict.fromkeys(texts) if t not in self._embeddings]
         if new:
             vectors = self.encoder.encode(new)

@@ -198,10 +198,11 @@ class LoadedPolicy:
 
     def __init__(self, folder: str | Path, *, task: str | None = None, split: str = "test",
                  scene: str | None = None):
-        from vias.agent import TDQNLearner, Tokenizer, torch_setup
+        from vias.agent import Tokenizer, torch_setup
         from vias.home.env import HouseholdEnv
         from vias.methods import get_method
         from vias.train import checkpoint as ckpt
+        from vias.train.build import build_learner
         from vias.train.config import RunConfig
         from vias.train.folder import RunFolder
 
@@ -218,14 +219,7 @@ class LoadedPolicy:
         self.task = task or self.config.task
         self.env = HouseholdEnv(self.task, split=split, scene=scene or self.config.scene)
         self.tokenizer = Tokenizer.from_dict(saved["tokenizer"])
-        self.learner = TDQNLearner(
-            self.config.agent,
-            self.tokenizer.vocab_size,
-            len(self.env.templates),
-            len(self.env.object_vocabulary),
-            self.env.template_arity,
-            goal_token=self.tokenizer.ids.get("obs"),
-        )
+        self.learner = build_learner(self.config.agent, self.tokenizer, self.env)
         self.learner.load_state_dict(saved["learner"])
         self.parser = ActionParser(self.env.object_vocabulary.names,
                                    self.env.vocabulary_words())

@@ -288,13 +288,20 @@ def draw_figure(section: Section, stem: Path, title: str) -> FigureRef:
     axes[0].set_ylabel("success rate")
     if handles:
         figure.legend(list(handles.values()), list(handles), loc="outside lower center",
-                      ncols=min(len(handles), 6), frameon=False)
+                      ncols=_legend_columns(list(handles), figure.get_figwidth()),
+                      frameon=False)
     figure.suptitle(title, fontsize=11)
     png, svg = stem.with_suffix(".png"), stem.with_suffix(".svg")
     figure.savefig(png, dpi=110)
     with matplotlib.rc_context({"svg.fonttype": "none"}):  # text stays text in the SVG
         figure.savefig(svg)
     return FigureRef(png, svg, " ".join(title.split()))
+
+
+def _legend_columns(labels: list[str], width_inches: float) -> int:
+    """As many legend columns as fit the figure's width (about 12 characters an inch)."""
+    per_entry = max(len(label) for label in labels) + 6  # the line sample and the gap
+    return max(1, min(len(labels), 6, int(width_inches * 12 // per_entry)))
 
 
 def _method_label(group: Aggregate) -> str:

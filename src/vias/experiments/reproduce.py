@@ -1,9 +1,10 @@
 """``vias reproduce``: the paper's experiment, end to end: sweep, then report.
 
-- ``quick``: TDQN against TDQN+VIAS on Setup Table, 3 seeds, with the embedded critic
-  (minilm), short runs evaluated often, plus LLM-greedy (the critic alone) as a reference:
-  a few minutes on 2 cores. It shows the pipeline and the early-training gap, not the
-  paper's final numbers.
+- ``quick``: on Setup Table, 3 seeds, short runs evaluated often: TDQN, TDQN+VIAS with the
+  embedded critic (minilm) and TDQN+VIAS with the planner oracle at noise 0.05 (a critic of
+  known quality, not a language model), on the same seeds, plus LLM-greedy (each critic
+  alone) as references: a few minutes on 2 cores. A new user sees what the method does
+  with a good critic and what the embedded one gives, not the paper's final numbers.
 - full: the paper's Figure 2 grid, 3 tasks x the paper's 5 methods x 10 seeds, 20,000
   steps, evaluation every 1,000 steps on 10 held-out instances, minilm, plus LLM-greedy.
 
@@ -22,6 +23,7 @@ from vias.methods import PAPER_METHODS
 QUICK_OUT = "runs/reproduce-quick"
 FULL_OUT = "runs/reproduce"
 QUICK_STEPS = 5000
+QUICK_ORACLE = "oracle:0.05"  # the critic of known quality beside the language model
 QUICK_OVERRIDES = {
     "eval_every": 500,
     "eval_episodes": 10,
@@ -29,6 +31,7 @@ QUICK_OVERRIDES = {
     # VIS pre-training is most of a short VIAS run's time: a third of the default here
     "vis_observations": 500,
     "vis_updates": 500,
+    "vis_round_observations": 200,
 }
 
 
@@ -40,17 +43,19 @@ class Plan:
 
 
 def quick_plan(out: str | Path | None = None, critic: str = "minilm") -> Plan:
+    critics = [critic] if critic == QUICK_ORACLE else [critic, QUICK_ORACLE]
     spec = SweepSpec.create(
         tasks="setup-table",
         methods=["tdqn", "tdqn-vias", "llm-greedy"],
-        critics=critic,
+        critics=critics,
         seeds="0-2",
         steps=QUICK_STEPS,
         overrides=QUICK_OVERRIDES,
     )
     return Plan(spec, Path(out or QUICK_OUT),
                 f"quick: TDQN vs TDQN+VIAS on Setup Table, 3 seeds x {QUICK_STEPS} steps, "
-                f"critic {critic}, LLM-greedy as reference")
+                f"critics {' and '.join(critics)} (the oracle is not a language model), "
+                f"LLM-greedy as reference")
 
 
 def full_plan(out: str | Path | None = None, critic: str = "minilm") -> Plan:

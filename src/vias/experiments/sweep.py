@@ -40,6 +40,7 @@ LOG_FILE = "sweep-log.jsonl"
 CRASH_RETRIES = 2  # a run whose worker process dies is tried again this many times
 BACKENDS = ("local", "ray")
 PARENT_POLL_SECONDS = 1.0  # how often a local worker checks that its sweep still runs
+VIS_SHARE_FOLDER = "vis-share"  # VIS pre-trainings shared by the runs of a sweep
 
 
 # -- the work of one process ------------------------------------------------------------
@@ -238,6 +239,8 @@ class _Scheduler:
 
         for run in self.runs:
             folder = RunFolder(self.folder(run))
+            if run.config.vis_share is None:  # VIS and VIAS of one seed pre-train once
+                run.config.vis_share = str((self.root / VIS_SHARE_FOLDER).resolve())
             try:
                 run.config.validate()
                 if folder.config_path.is_file():

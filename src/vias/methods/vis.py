@@ -1,20 +1,25 @@
 """Value initialization shaping (Section 4.1, Eq. 3): pre-train Q on the critic's values.
 
-1. Collect observations before training: a random agent plays the train split (or given
-   demonstration transcripts are replayed), keeping each distinct observation once.
+1. Collect observations before training: an agent that is partly random and partly follows
+   the critic plays the train split (or given demonstration transcripts are replayed),
+   keeping each distinct observation once. Optionally, in further rounds, the pre-trained
+   agent itself collects more (acting greedily on its Q, at random now and then), so that
+   D_init also holds the states its own mistakes lead to (DAgger, Ross et al. 2011).
 2. Ask the critic for every admissible action of each observation: D_init = {(o, a, f)}.
-3. Minimise (f - Q(o, a))^2 on every head each action uses, then sync the target network.
+3. Minimise (f - Q(o, a))^2 (Eq. 3), then sync the target network. D_init stays with the
+   run: the learner may keep Eq. 3 in its loss during training (``AgentConfig.init_weight``).
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from vias.agent.replay.init_buffer import InitBuffer
 from vias.critics.base import CriticQuery
 from vias.critics.oracle import PlannerContext
 from vias.home.env import HouseholdEnv
@@ -22,6 +27,18 @@ from vias.home.env import HouseholdEnv
 
 class DemonstrationError(ValueError):
     """A demonstration file that cannot be replayed (names the file and line)."""
+
+
+@dataclass(frozen=True)
+class Step:
+    """One step of a collecting agent: observation, action index, reward, next observation."""
+
+    observation: str
+    action: int
+    reward: float
+    terminated: bool
+    next_observation: str
+    n_actions: int = -1  # admissible actions of the observation when the step was taken
 
 
 @dataclass
@@ -48,13 +65,19 @@ def collect(
     rng: np.random.Generator,
     critic=None,
     epsilon: float = 1.0,
+    greedy: Callable[[str, dict, np.ndarray], int] | None = None,
+    known: Collection[str] = (),
+    steps: list[Step] | None = None,
 ) -> tuple[list[Sample], list[np.ndarray] | None]:
     """Distinct observations met by an agent on the env's split, before any training.
 
-    Without a critic the agent is uniformly random. With one it is epsilon-greedy on the
-    critic's values: the answers are needed for D_init anyway, and following them part of
-    the time reaches the states near the goal that a random agent rarely sees. Returns the
-    samples and, with a critic, its values for each.
+    Without a critic the agent is uniformly random. With one it acts at random with
+    probability ``epsilon`` and otherwise greedily: on the critic's values by default (the
+    answers are needed for D_init anyway, and following them part of the time reaches the
+    states near the goal that a random agent rarely sees), or by ``greedy(observation, info,
+    values)`` (the pre-trained agent itself, in the later rounds of VIS). Observations in
+    ``known`` are walked through but not collected again; ``steps``, when given, receives
+    every step taken. Returns the samples and, with a critic, its values for each.
     """
     samples: dict[str, Sample] = {}
     values: dict[str, np.ndarray] = {}
@@ -62,14 +85,24 @@ def collect(
     budget = 50 * count
     while len(samples) < count and budget > 0:
         budget -= 1
-        if observation not in samples:
+        query_values = values.get(observation)
+        if observation not in samples and observation not in known:
             samples[observation] = Sample(critic_query(env, observation), env.admissible_ids)
             if critic is not None:
-                values[observation] = critic.score([samples[observation].query])[0]
+                query_values = values[observation] = critic.score([samples[observation].query])[0]
         action = int(rng.integers(len(info["admissible"])))
         if critic is not None and rng.random() >= epsilon:
-            action = int(np.argmax(np.nan_to_num(values[observation], nan=-1.0)))
-        observation, _, terminated, truncated, info = env.step(info["admissible"][action])
+            if greedy is not None:
+                action = greedy(observation, info, query_values)
+            else:
+                if query_values is None:  # a known observation: ask again (cached)
+                    query_values = critic.score([critic_query(env, observation)])[0]
+                action = int(np.argmax(np.nan_to_num(query_values, nan=-1.0)))
+        before, before_actions = observation, info["admissible"]
+        observation, reward, terminated, truncated, info = env.step(info["admissible"][action])
+        if steps is not None:
+            steps.append(Step(before, action, reward, terminated, observation,
+                              len(before_actions)))
         if terminated or truncated:
             observation, info = env.reset()
     if critic is None:
@@ -77,8 +110,9 @@ def collect(
     return list(samples.values()), [values[o] for o in samples]
 
 
-def collect_demos(env: HouseholdEnv, path: str | Path, count: int) -> list[Sample]:
-    """Observations along demonstration transcripts.
+def collect_demos(env: HouseholdEnv, path: str | Path, count: int,
+                  steps: list[Step] | None = None) -> list[Sample]:
+    """Observations along demonstration transcripts (their steps into ``steps``).
 
     The file holds one JSON object per line: ``{"instance_seed": 3, "actions": ["walk to
     the kitchencabinet", ...]}``, played on the env's split. An action that is not
@@ -101,7 +135,11 @@ def collect_demos(env: HouseholdEnv, path: str | Path, count: int) -> list[Sampl
                 samples[observation] = Sample(critic_query(env, observation), env.admissible_ids)
             if action not in info["admissible"]:
                 raise DemonstrationError(f"{path}:{number}: {action!r} is not admissible there")
-            observation, _, terminated, truncated, info = env.step(action)
+            before, index = observation, info["admissible"].index(action)
+            n_actions = len(info["admissible"])
+            observation, reward, terminated, truncated, info = env.step(action)
+            if steps is not None:
+                steps.append(Step(before, index, reward, terminated, observation, n_actions))
             if terminated or truncated:
                 break
         if len(samples) >= count:
@@ -109,48 +147,66 @@ def collect_demos(env: HouseholdEnv, path: str | Path, count: int) -> list[Sampl
     return list(samples.values())[:count]
 
 
+def critic_consistency(steps: Sequence[Step], values: Mapping[str, np.ndarray],
+                       gamma: float) -> float:
+    """The critic's own Bellman residual: the mean over the steps whose values are known of
+    |f(o, a) - (r + gamma (1 - terminated) max_a' f(o', a'))|. NaN when none is known.
+
+    Values that are expected discounted returns satisfy Bellman's equation along any
+    trajectory, whatever the policy: the planner with noise sigma has a residual of about
+    sigma, a critic whose values rank actions within a state but are not returns (the best
+    action of every state worth 0.95) far more. Values are kept per observation text, and a
+    text can stand for states that differ in what it does not show, so even the exact
+    planner's residual is not quite 0 (about 0.01 on Prepare Food).
+    """
+    residuals = []
+    for step in steps:
+        f = values.get(step.observation)
+        if f is None or len(f) != step.n_actions or not np.isfinite(f[step.action]):
+            continue
+        if step.terminated:
+            bootstrap = 0.0
+        else:
+            following = values.get(step.next_observation)
+            if following is None or not np.isfinite(following).any():
+                continue
+            bootstrap = float(np.nanmax(following))
+        residuals.append(abs(float(f[step.action]) - (step.reward + gamma * bootstrap)))
+    return float(np.mean(residuals)) if residuals else float("nan")
+
+
+def init_buffer(tokenizer, samples: list[Sample], values: list[np.ndarray],
+                buffer: InitBuffer | None = None) -> InitBuffer:
+    """D_init = {(o, a, f)}: the answered admissible actions of every collected observation
+    (added to ``buffer`` when given)."""
+    buffer = InitBuffer() if buffer is None else buffer
+    for sample, f in zip(samples, values, strict=True):
+        buffer.add(tokenizer.encode(sample.query.observation), sample.admissible_ids, f)
+    if not len(buffer):
+        raise RuntimeError("VIS: the critic answered none of the pre-training queries")
+    return buffer
+
+
 def pretrain(
     learner,
-    tokenizer,
-    samples: list[Sample],
-    values: list[np.ndarray],
+    buffer: InitBuffer,
     updates: int,
     batch_observations: int,
     rng: np.random.Generator,
     on_update: Callable[[int, float], None] | None = None,
 ) -> dict[str, float]:
     """Eq. 3 over D_init; returns the loss before and after pre-training."""
-    rows = []  # (token ids, action ids [N, 3], f [N]) of the answered actions
-    for sample, f in zip(samples, values, strict=True):
-        known = ~np.isnan(f)
-        if known.any():
-            rows.append(
-                (tokenizer.encode(sample.query.observation), sample.admissible_ids[known], f[known])
-            )
-    if not rows:
-        raise RuntimeError("VIS: the critic answered none of the pre-training queries")
-
-    def batch(indices):
-        obs, actions, targets = [], [], []
-        for k in indices:
-            tokens, ids, f = rows[k]
-            obs.extend([tokens] * len(ids))
-            actions.append(ids)
-            targets.append(f)
-        return obs, np.concatenate(actions), np.concatenate(targets)
-
     first = last = float("nan")
     for update in range(updates):
-        chosen = rng.choice(len(rows), size=min(batch_observations, len(rows)), replace=False)
-        loss = learner.pretrain_step(*batch(chosen))["vis_loss"]
+        loss = learner.pretrain_step(buffer.sample(batch_observations, rng))["vis_loss"]
         first = loss if update == 0 else first
         last = loss
         if on_update is not None:
             on_update(update, loss)
     learner.sync_target()
     return {
-        "vis_pairs": float(sum(len(r[1]) for r in rows)),
+        "vis_pairs": float(buffer.n_pairs),
         "vis_loss_first": first,
         "vis_loss_last": last,
-        "vis_observations": float(len(rows)),
+        "vis_observations": float(len(buffer)),
     }

@@ -54,7 +54,28 @@ class ShapingConfig:
         "the critic's values (1: a purely random agent)",
         default=0.5,
     )
+    vis_episode_steps: int | None = _help(
+        "VIS: the collecting agent starts a new instance after this many steps (more "
+        "instances, fewer observations each); default: the episode's step limit",
+        default=None,
+    )
     vis_updates: int = _help("VIS: pre-training updates on the collected pairs", default=1500)
+    vis_rounds: int = _help(
+        "VIS: rounds of collecting and pre-training; every round after the first collects "
+        "vis_round_observations new observations with the pre-trained agent itself (greedy "
+        "on its Q, at random with probability vis_round_epsilon), asks the critic about "
+        "them and pre-trains on all of D_init again (1: the paper's single collection)",
+        default=3,
+    )
+    vis_round_observations: int = _help(
+        "VIS: new observations per later round (each round runs vis_updates x this / "
+        "vis_observations updates)",
+        default=500,
+    )
+    vis_round_epsilon: float = _help(
+        "VIS: probability of a random action of the agent collecting in later rounds",
+        default=0.2,
+    )
     vis_batch: int = _help("VIS: observations per pre-training update", default=64)
     demos: str | None = _help(
         "VIS: a JSONL file of demonstration transcripts to collect observations from "
@@ -67,11 +88,15 @@ class ShapingConfig:
             raise ValueError(f"query_every must be >= 1, got {self.query_every}")
         if not 0 < self.query_fraction <= 4:
             raise ValueError(f"query_fraction must be in (0, 4], got {self.query_fraction}")
-        for name in ("vis_observations", "vis_updates", "vis_batch"):
+        for name in ("vis_observations", "vis_updates", "vis_batch", "vis_rounds",
+                     "vis_round_observations"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if not 0.0 <= self.vis_epsilon <= 1.0:
-            raise ValueError(f"vis_epsilon must be in [0, 1], got {self.vis_epsilon}")
+        if self.vis_episode_steps is not None and self.vis_episode_steps < 1:
+            raise ValueError(f"vis_episode_steps must be >= 1, got {self.vis_episode_steps}")
+        for name in ("vis_epsilon", "vis_round_epsilon"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if self.demos is not None and not Path(self.demos).is_file():
             raise ValueError(f"demos file not found: {self.demos}")
 
@@ -97,6 +122,11 @@ class RunConfig:
     )
     critic_offline: bool = _help("answer critic queries only from the cache", default=False)
     critic_cache: str | None = _help("critic cache file (default: the user cache)", default=None)
+    vis_share: str | None = _help(
+        "a folder where runs that would repeat the same VIS pre-training (TDQN+VIS and "
+        "TDQN+VIAS of one task, critic and seed) share it; a sweep uses its own",
+        default=None,
+    )
     agent: AgentConfig = field(default_factory=AgentConfig)
     shaping: ShapingConfig = field(default_factory=ShapingConfig)
 
@@ -133,6 +163,7 @@ class RunConfig:
             data["critic"] = None
         data.pop("critic_offline")
         data.pop("critic_cache")
+        data.pop("vis_share")
         return data
 
     @classmethod

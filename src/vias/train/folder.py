@@ -28,6 +28,7 @@ METRIC_COLUMNS = (
     "loss",
     "td_loss",
     "vas_loss",
+    "init_loss",
     "mean_q",
     "critic_queries",
     "critic_hits",

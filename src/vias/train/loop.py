@@ -3,9 +3,10 @@
     initialization (VIS):  D_init <- {(o, a, f)} from observations met before training;
                            minimise (f - Q(o, a))^2 (Eq. 3); sync the target network
     training:              act by softmax over Q among the admissible actions; every k steps
-                           ask the critic for f; store (o, a, r, o', terminated, A(o'), f);
-                           update Q on a prioritized mini-batch with TD + lambda (f - Q)^2
-                           (Eq. 4, 5); RS adds eta * rating to r instead
+                           ask the critic for f of every admissible action; store
+                           (o, a, r, o', terminated, A(o'), f); update Q on a prioritized
+                           mini-batch with TD + lambda (f - Q)^2 (Eq. 4, 5), plus Eq. 3 on a
+                           sample of D_init when init_weight > 0; RS adds eta * rating to r
     evaluation:            at step 0 and every ``eval_every`` steps, greedy episodes on the
                            held-out test instances (Section 5.3)
 
@@ -26,18 +27,30 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from vias.agent import TDQNLearner, Tokenizer, Transition, make_policy, make_replay, torch_setup
+from vias.agent import Tokenizer, Transition, make_policy, make_replay, torch_setup
 from vias.agent.policy import linear_schedule
+from vias.agent.replay.init_buffer import InitBuffer
+from vias.agent.tokenizer import FILLER_WORDS
 from vias.critics.base import rating_from_values
 from vias.home.env import HouseholdEnv
 from vias.methods import get_method
 from vias.methods.rs import shaped_reward
 from vias.methods.vas import query_interval
-from vias.methods.vis import collect, collect_demos, critic_query, pretrain
+from vias.methods.vis import (
+    Step,
+    collect,
+    collect_demos,
+    critic_consistency,
+    critic_query,
+    init_buffer,
+    pretrain,
+)
 from vias.train import checkpoint as ckpt
+from vias.train.build import build_learner
 from vias.train.config import RunConfig
 from vias.train.evaluate import evaluate
 from vias.train.folder import RunFolder
+from vias.train.vis_share import VisShare, vis_key
 
 RECENT_EPISODES = 100
 TENSORBOARD_TAGS = {
@@ -70,23 +83,21 @@ class Trainer:
         self.quiet = quiet
         torch_setup(1)
         self.env = HouseholdEnv(config.task, "train", config.scene, config.max_episode_steps)
-        self.eval_env = HouseholdEnv(config.task, "test", config.scene, config.max_episode_steps)
+        self.eval_envs = [
+            HouseholdEnv(config.task, "test", config.scene, config.max_episode_steps)
+            for _ in range(config.eval_episodes)
+        ]
         agent = config.agent
-        self.tokenizer = Tokenizer(self.env.vocabulary_words(), max_len=agent.max_tokens)
-        self.learner = TDQNLearner(
-            agent,
-            vocab_size=self.tokenizer.vocab_size,
-            n_templates=len(self.env.templates),
-            n_objects=len(self.env.object_vocabulary),
-            template_arity=self.env.template_arity,
-            seed=config.seed,
-            goal_token=self.tokenizer.ids.get("obs"),
-        )
+        self.tokenizer = Tokenizer(self.env.vocabulary_words(), max_len=agent.max_tokens,
+                                   skip=FILLER_WORDS if agent.drop_fillers else ())
+        self.learner = build_learner(agent, self.tokenizer, self.env, seed=config.seed)
         self.replay = make_replay(agent)
         self.policy = make_policy(agent, seed=config.seed)
         self.greedy = make_policy(agent, greedy=True)
         self.replay_rng = np.random.default_rng([config.seed, 1])
         self.vis_rng = np.random.default_rng([config.seed, 2])
+        self.init_rng = np.random.default_rng([config.seed, 3])
+        self.init_buffer: InitBuffer | None = None  # D_init, once VIS has collected it
         self.critic = critic if critic is not None else self._make_critic()
         # counters and running figures, all saved in checkpoints
         self.step = 0
@@ -147,7 +158,9 @@ class Trainer:
     def _initialize(self) -> None:
         """Before the first step: VIS pre-training, the step-0 evaluation, the first episode."""
         if self.method.vis:
-            self._pretrain_vis()
+            self._vis()
+            if self.config.agent.fresh_optimizer:
+                self.learner.reset_optimizer()
         self.observation, self.info = self.env.reset(seed=self.config.seed)
         self._begin_episode()
         self._evaluate()
@@ -196,12 +209,13 @@ class Trainer:
         q = self.learner.q_values([tokens], [admissible])[0]
         chosen = self.policy.select(q)
 
-        f, rating = math.nan, None
+        f, f_admissible, rating = math.nan, None, None
         if self.critic is not None and self.episode_step % self.query_every == 0:
             query = critic_query(env, observation)
             values = self.critic.score([query])[0]
             if self.method.vas:
                 f = float(values[chosen])  # NaN when the critic failed: VAS skips it
+                f_admissible = values
             if self.method.rs:
                 rating = (
                     rating_from_values(values, chosen)
@@ -224,6 +238,7 @@ class Trainer:
                 next_admissible=next_info["admissible_ids"],
                 f=f,
                 admissible=admissible,
+                f_admissible=() if f_admissible is None else f_admissible,
             )
         )
         self.episode_step += 1
@@ -246,50 +261,135 @@ class Trainer:
         )
 
     def _learn(self) -> None:
-        batch = self.replay.sample(self.config.agent.batch_size, self.replay_rng)
-        stats = self.learner.update(batch)
+        agent = self.config.agent
+        batch = self.replay.sample(agent.batch_size, self.replay_rng)
+        init, trust = None, self._critic_trust()
+        if self.init_buffer is not None and agent.init_weight * trust > 0:
+            init = self.init_buffer.sample(agent.init_batch, self.init_rng)
+        stats = self.learner.update(batch, init, trust)
         self.replay.update_priorities(batch.indices, stats.pop("td_errors"))
         self.train_stats.append(stats)
+
+    def _vis(self) -> None:
+        """VIS, or the same VIS that another run of the sweep has already computed."""
+        share = None
+        if self.config.vis_share:
+            share = VisShare(self.config.vis_share, vis_key(self.config))
+            saved = share.acquire()
+            if saved is not None:
+                self._load_vis(saved)
+                self._say(f"VIS: loaded the pre-training shared in {share.path}")
+                return
+        try:
+            self._pretrain_vis()
+        except BaseException:
+            if share is not None:
+                share.release()
+            raise
+        if share is not None:
+            share.save({
+                "learner": self.learner.state_dict(),
+                "init_buffer": self.init_buffer.state_dict(),
+                "vis_rng": self.vis_rng.bit_generator.state,
+                "vis_summary": self.vis_summary,
+                "critic_stats": self._critic_stats(),
+            })
+
+    def _load_vis(self, saved: dict[str, Any]) -> None:
+        self.learner.load_state_dict(saved["learner"])
+        self.init_buffer = InitBuffer()
+        self.init_buffer.load_state_dict(saved["init_buffer"])
+        self.vis_rng.bit_generator.state = saved["vis_rng"]
+        self.vis_summary = saved["vis_summary"]
+        for name, value in (saved["critic_stats"] or {}).items():  # the queries VIS made
+            if isinstance(value, int | float) and name != "ms_per_query":
+                self.critic_stats_before[name] = self.critic_stats_before.get(name, 0) + value
 
     def _pretrain_vis(self) -> None:
         shaping = self.config.shaping
         collector = HouseholdEnv(
-            self.config.task, "train", self.config.scene, self.config.max_episode_steps
+            self.config.task,
+            "train",
+            self.config.scene,
+            shaping.vis_episode_steps or self.config.max_episode_steps,
         )
+        steps: list[Step] = []
         if shaping.demos:
-            samples = collect_demos(collector, shaping.demos, shaping.vis_observations)
+            samples = collect_demos(collector, shaping.demos, shaping.vis_observations, steps)
             self._say(f"VIS: asking the critic about {len(samples)} observations")
             values = self.critic.score([s.query for s in samples])
         else:
             samples, values = collect(
-                collector, shaping.vis_observations, self.vis_rng, self.critic, shaping.vis_epsilon
+                collector, shaping.vis_observations, self.vis_rng, self.critic,
+                shaping.vis_epsilon, steps=steps,
             )
-        self.vis_summary = pretrain(
-            self.learner,
-            self.tokenizer,
-            samples,
-            values,
-            shaping.vis_updates,
-            shaping.vis_batch,
-            self.vis_rng,
+        answers = {s.query.observation: v for s, v in zip(samples, values, strict=True)}
+        self.init_buffer = init_buffer(self.tokenizer, samples, values)
+        summary = pretrain(
+            self.learner, self.init_buffer, shaping.vis_updates, shaping.vis_batch, self.vis_rng
         )
+        known = {s.query.observation for s in samples}
+        round_updates = max(
+            1, round(shaping.vis_updates * shaping.vis_round_observations
+                     / shaping.vis_observations)
+        )
+        for _ in range(2, shaping.vis_rounds + 1):  # DAgger: where the agent's own mistakes lead
+            more, more_values = collect(
+                collector, shaping.vis_round_observations, self.vis_rng, self.critic,
+                shaping.vis_round_epsilon, greedy=self._greedy_on_q, known=known, steps=steps,
+            )
+            answers.update((s.query.observation, v) for s, v in zip(more, more_values,
+                                                                    strict=True))
+            init_buffer(self.tokenizer, more, more_values, self.init_buffer)
+            known.update(s.query.observation for s in more)
+            last = pretrain(
+                self.learner, self.init_buffer, round_updates, shaping.vis_batch, self.vis_rng
+            )
+            summary.update(vis_loss_last=last["vis_loss_last"], vis_pairs=last["vis_pairs"],
+                           vis_observations=last["vis_observations"])
+        summary["vis_rounds"] = float(shaping.vis_rounds)
+        summary["critic_consistency"] = critic_consistency(steps, answers, self.config.agent.gamma)
+        self.vis_summary = summary
+        summary["critic_trust"] = self._critic_trust()
         self._say(
-            f"VIS: pre-trained on {int(self.vis_summary['vis_pairs'])} pairs, loss "
-            f"{self.vis_summary['vis_loss_first']:.4f} -> "
-            f"{self.vis_summary['vis_loss_last']:.4f}"
+            f"VIS: pre-trained on {int(summary['vis_pairs'])} pairs of "
+            f"{int(summary['vis_observations'])} observations, loss "
+            f"{summary['vis_loss_first']:.4f} -> {summary['vis_loss_last']:.4f}; the critic's "
+            f"Bellman residual {summary['critic_consistency']:.3f}, so its terms weigh "
+            f"x{summary['critic_trust']:.2f} in training"
         )
 
-    # -- evaluation ------------------------------------------------------------------------
-    def _greedy_choice(self, observation: str, info: dict) -> int:
-        if not self.method.learns:  # LLM-greedy: argmax f
-            values = self.critic.score([critic_query(self.eval_env, observation)])[0]
-            return int(np.argmax(np.nan_to_num(values, nan=-1.0)))
+    def _critic_trust(self) -> float:
+        """The factor of the critic's terms in training (lambda, init_weight): 1, faded by the
+        critic's own Bellman residual under the ``consistency`` kind, so that values that are
+        not returns do not hold the learner back. 1 when no residual was measured (no VIS)."""
+        agent = self.config.agent
+        residual = (self.vis_summary or {}).get("critic_consistency", float("nan"))
+        if agent.critic_trust == "constant" or not math.isfinite(residual):
+            return 1.0
+        return math.exp(-((residual / agent.trust_tolerance) ** 2))
+
+    def _greedy_on_q(self, observation: str, info: dict, values) -> int:
+        """The pre-trained agent's own greedy choice (the collector of the later VIS rounds)."""
         tokens = self.tokenizer.encode(observation)
-        return self.greedy.select(self.learner.q_values([tokens], [info["admissible_ids"]])[0])
+        return int(np.argmax(self.learner.q_values([tokens], [info["admissible_ids"]])[0]))
+
+    # -- evaluation ------------------------------------------------------------------------
+    def _greedy_choices(self, envs, observations, infos) -> list[int]:
+        """The evaluation policy for a batch of states: greedy on Q (one forward pass), or
+        for LLM-greedy on the critic's values."""
+        if not self.method.learns:  # LLM-greedy: argmax f
+            values = self.critic.score([critic_query(e, o) for e, o in zip(envs, observations,
+                                                                            strict=True)])
+            return [int(np.argmax(np.nan_to_num(v, nan=-1.0))) for v in values]
+        tokens = [self.tokenizer.encode(o) for o in observations]
+        q = self.learner.q_values(tokens, [info["admissible_ids"] for info in infos])
+        return [self.greedy.select(values) for values in q]
 
     def _evaluate(self) -> None:
         result = evaluate(
-            self.eval_env, self._greedy_choice, self.config.eval_episodes, self.config.agent.gamma
+            self.eval_envs, self._greedy_choices, self.config.eval_episodes,
+            self.config.agent.gamma,
         )
         row: dict[str, Any] = {
             "step": self.step,
@@ -304,7 +404,7 @@ class Trainer:
                 float(np.mean(self.recent_successes)) if self.recent_successes else None
             ),
         }
-        for name in ("loss", "td_loss", "vas_loss", "mean_q"):
+        for name in ("loss", "td_loss", "vas_loss", "init_loss", "mean_q"):
             values = [s[name] for s in self.train_stats]
             row[name] = float(np.mean(values)) if values else None
         self.train_stats = []
@@ -356,7 +456,8 @@ class Trainer:
             "learner": self.learner.state_dict(),
             "replay": self.replay.state_dict(),
             "policy": self.policy.state_dict(),
-            "rng": ckpt.capture_rng({"replay": self.replay_rng, "vis": self.vis_rng}),
+            "init_buffer": None if self.init_buffer is None else self.init_buffer.state_dict(),
+            "rng": ckpt.capture_rng(self._generators()),
             "env": self.env.snapshot(),
             "episode_step": self.episode_step,
             "query_every": self.query_every,
@@ -376,7 +477,10 @@ class Trainer:
         self.learner.load_state_dict(saved["learner"])
         self.replay.load_state_dict(saved["replay"])
         self.policy.load_state_dict(saved["policy"])
-        ckpt.restore_rng(saved["rng"], {"replay": self.replay_rng, "vis": self.vis_rng})
+        if saved["init_buffer"] is not None:
+            self.init_buffer = InitBuffer()
+            self.init_buffer.load_state_dict(saved["init_buffer"])
+        ckpt.restore_rng(saved["rng"], self._generators())
         self.observation, self.info = self.env.restore(saved["env"])
         self.episode_step = saved["episode_step"]
         self.query_every = saved["query_every"]
@@ -384,6 +488,9 @@ class Trainer:
         self.folder.write_metrics(self.rows)
         self._say(f"resumed {self.folder.path} at step {self.step}")
         return self.step
+
+    def _generators(self) -> dict[str, np.random.Generator]:
+        return {"replay": self.replay_rng, "vis": self.vis_rng, "init": self.init_rng}
 
     def _say(self, message: str) -> None:
         if not self.quiet:

@@ -1,8 +1,10 @@
 """Replay data: what a buffer stores (Transition), samples (Batch), and the collate to tensors.
 
 Each transition keeps (o, a, r, o', terminated, admissible(o'), f) as in the paper's
-D <- D U {(o, a, r, o', f)} (Sec. 4.2), plus admissible(o) for TDQN's optional validity loss.
-f is the critic's estimate of Q(o, a), NaN when the critic was not asked.
+D <- D U {(o, a, r, o', f)} (Sec. 4.2), plus admissible(o) and the critic's values of every
+admissible action of o (a query answers all of them): for VAS on all answered actions and
+TDQN's optional validity loss. f is the critic's estimate of Q(o, a), NaN when the critic
+was not asked.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from vias.agent.tokenizer import pad_sequences
 
 _NO_ACTIONS = np.zeros((0, 3), dtype=np.int64)
 _NO_ACTIONS.setflags(write=False)
+_NO_VALUES = np.zeros(0, dtype=np.float64)
+_NO_VALUES.setflags(write=False)
 
 
 def _ids(a: Any, ndim: int) -> np.ndarray:
@@ -37,13 +41,27 @@ def _ids(a: Any, ndim: int) -> np.ndarray:
     return out
 
 
+def _values(a: Any) -> np.ndarray:
+    """Read-only float64 vector (kept as is when it already is one)."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and not a.flags.writeable:
+        out = a
+    else:
+        out = np.array(a, dtype=np.float64).reshape(-1)
+        out.setflags(write=False)
+    if out.ndim != 1:
+        raise ValueError(f"expected a float vector, got shape {out.shape}")
+    return out
+
+
 @dataclass(eq=False)
 class Transition:
-    """One step (o, a, r, o', terminated, admissible(o'), f[, admissible(o)]).
+    """One step (o, a, r, o', terminated, admissible(o'), f[, admissible(o), f(o, .)]).
 
     obs / next_obs: token ids [T]; action: (template, arg0, arg1); next_admissible: [N', 3].
     terminated: the episode ended in a terminal state (success). An episode cut at the step
     limit (truncation) is not terminated: its o' is still bootstrapped.
+    f_admissible: the critic's values of the rows of ``admissible`` when it was asked about o
+    (NaN where it could not say), empty when it was not asked.
     """
 
     obs: np.ndarray
@@ -54,12 +72,19 @@ class Transition:
     next_admissible: np.ndarray
     f: float = math.nan
     admissible: np.ndarray = field(default_factory=lambda: _NO_ACTIONS)
+    f_admissible: np.ndarray = field(default_factory=lambda: _NO_VALUES)
 
     def __post_init__(self):
         self.obs = _ids(self.obs, 1)
         self.next_obs = _ids(self.next_obs, 1)
         self.next_admissible = _ids(self.next_admissible, 2)
         self.admissible = _ids(self.admissible, 2)
+        self.f_admissible = _values(self.f_admissible)
+        if len(self.f_admissible) not in (0, len(self.admissible)):
+            raise ValueError(
+                f"f_admissible has {len(self.f_admissible)} values for "
+                f"{len(self.admissible)} admissible actions (give one per action, or none)"
+            )
         u, x, y = (int(v) for v in self.action)
         self.action = (u, x, y)
         self.reward = float(self.reward)
@@ -77,15 +102,18 @@ class Transition:
             "next_admissible": self.next_admissible,
             "f": self.f,
             "admissible": self.admissible,
+            "f_admissible": self.f_admissible,
         }
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Transition:
         """Inverse of to_dict. The arrays are taken over (made read-only, not copied), so
         observations shared between transitions in a checkpoint stay shared in memory."""
-        for key in ("obs", "next_obs", "next_admissible", "admissible"):
+        for key in ("obs", "next_obs", "next_admissible", "admissible", "f_admissible"):
+            if key not in d:  # f_admissible: checkpoints from before it existed
+                continue
             a = d[key]
-            if isinstance(a, np.ndarray) and a.dtype == np.int64 and a.flags.writeable:
+            if isinstance(a, np.ndarray) and a.flags.writeable:
                 a.setflags(write=False)
         return cls(**d)
 
@@ -117,6 +145,7 @@ class Batch:
     indices: np.ndarray  # [B] int64 buffer indices, for update_priorities
     adm_row: torch.Tensor  # [K] long, transition of each admissible action of o
     adm_actions: torch.Tensor  # [K, 3] long
+    adm_f: torch.Tensor  # [K] float32, the critic's value of each, NaN where not asked
 
     def __len__(self) -> int:
         return len(self.actions)
@@ -155,6 +184,11 @@ def collate(
     next_tokens, next_lengths = pad_sequences(next_u)
     next_row, next_actions = _flatten_actions([t.next_admissible for t in transitions])
     adm_row, adm_actions = _flatten_actions([t.admissible for t in transitions])
+    adm_f = np.concatenate(
+        [np.zeros(0)]
+        + [t.f_admissible if len(t.f_admissible) else np.full(len(t.admissible), np.nan)
+           for t in transitions]
+    ).astype(np.float32)
     scalars = np.array(
         [(t.reward, float(t.terminated), t.f) for t in transitions], dtype=np.float32
     ).reshape(n, 3)
@@ -178,6 +212,7 @@ def collate(
         indices=np.asarray(indices, dtype=np.int64),
         adm_row=adm_row,
         adm_actions=adm_actions,
+        adm_f=torch.from_numpy(adm_f),
     )
 
 
