@@ -43,13 +43,14 @@ PARTS = [
 EMBEDDED_PART = (["tdqn-vis", "tdqn-vias"], EMBEDDED)
 
 
-def sweep_specs(tasks: str, seeds: str, steps: int, with_minilm: bool) -> list[SweepSpec]:
+def sweep_specs(tasks: str, seeds: str, steps: int, with_minilm: bool,
+                with_oracle: bool = True) -> list[SweepSpec]:
     """One sweep per seed and part, seed-major; the oracle's parts (the checks) first."""
     def specs(parts):
         return [SweepSpec.create(tasks=tasks, methods=methods, critics=[critic], seeds=[seed],
                                  steps=steps, overrides=OVERRIDES)
                 for seed in parse_seeds(seeds) for methods, critic in parts]
-    return specs(PARTS) + (specs([EMBEDDED_PART]) if with_minilm else [])
+    return (specs(PARTS) if with_oracle else []) + (specs([EMBEDDED_PART]) if with_minilm else [])
 
 
 def _fmt(value: float | None, digits: int = 2) -> str:
@@ -123,11 +124,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=10_000)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--no-minilm", action="store_true", help="leave the minilm runs out")
+    parser.add_argument("--only-minilm", action="store_true", help="only the minilm runs")
     parser.add_argument("--report-only", action="store_true", help="print the table only")
     args = parser.parse_args(argv)
     root = Path(args.out)
     if not args.report_only:
-        for spec in sweep_specs(args.tasks, args.seeds, args.steps, not args.no_minilm):
+        if args.no_minilm and args.only_minilm:
+            parser.error("--no-minilm and --only-minilm leave nothing to run")
+        for spec in sweep_specs(args.tasks, args.seeds, args.steps, not args.no_minilm,
+                                with_oracle=not args.only_minilm):
             summary = run_sweep(spec, root, workers=args.workers,
                                 progress=lambda event: print(event.line(), flush=True))
             print(summary.line(), flush=True)
