@@ -328,7 +328,6 @@ class Trainer:
         summary = pretrain(
             self.learner, self.init_buffer, shaping.vis_updates, shaping.vis_batch, self.vis_rng
         )
-        known = {s.query.observation for s in samples}
         round_updates = max(
             1, round(shaping.vis_updates * shaping.vis_round_observations
                      / shaping.vis_observations)
@@ -336,12 +335,12 @@ class Trainer:
         for _ in range(2, shaping.vis_rounds + 1):  # DAgger: where the agent's own mistakes lead
             more, more_values = collect(
                 collector, shaping.vis_round_observations, self.vis_rng, self.critic,
-                shaping.vis_round_epsilon, greedy=self._greedy_on_q, known=known, steps=steps,
+                shaping.vis_round_epsilon, greedy=self._greedy_on_q, known=answers.keys(),
+                steps=steps,
             )
             answers.update((s.query.observation, v) for s, v in zip(more, more_values,
                                                                     strict=True))
             init_buffer(self.tokenizer, more, more_values, self.init_buffer)
-            known.update(s.query.observation for s in more)
             last = pretrain(
                 self.learner, self.init_buffer, round_updates, shaping.vis_batch, self.vis_rng
             )
