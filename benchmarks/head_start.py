@@ -44,11 +44,11 @@ EMBEDDED_PART = (["tdqn-vis", "tdqn-vias"], EMBEDDED)
 
 
 def sweep_specs(tasks: str, seeds: str, steps: int, with_minilm: bool,
-                with_oracle: bool = True) -> list[SweepSpec]:
+                with_oracle: bool = True, protocol: str = "heldout") -> list[SweepSpec]:
     """One sweep per seed and part, seed-major; the oracle's parts (the checks) first."""
     def specs(parts):
         return [SweepSpec.create(tasks=tasks, methods=methods, critics=[critic], seeds=[seed],
-                                 steps=steps, overrides=OVERRIDES)
+                                 steps=steps, overrides={**OVERRIDES, "protocol": protocol})
                 for seed in parse_seeds(seeds) for methods, critic in parts]
     return (specs(PARTS) if with_oracle else []) + (specs([EMBEDDED_PART]) if with_minilm else [])
 
@@ -123,6 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", default="0-2")
     parser.add_argument("--steps", type=int, default=10_000)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--protocol", choices=("heldout", "paper"), default="heldout",
+                        help="the tasks' protocol (default heldout: the table in the README)")
     parser.add_argument("--no-minilm", action="store_true", help="leave the minilm runs out")
     parser.add_argument("--only-minilm", action="store_true", help="only the minilm runs")
     parser.add_argument("--report-only", action="store_true", help="print the table only")
@@ -132,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.no_minilm and args.only_minilm:
             parser.error("--no-minilm and --only-minilm leave nothing to run")
         for spec in sweep_specs(args.tasks, args.seeds, args.steps, not args.no_minilm,
-                                with_oracle=not args.only_minilm):
+                                with_oracle=not args.only_minilm, protocol=args.protocol):
             summary = run_sweep(spec, root, workers=args.workers,
                                 progress=lambda event: print(event.line(), flush=True))
             print(summary.line(), flush=True)

@@ -40,7 +40,7 @@ def vis_success(task: str, form: str, seed: int, episodes: int) -> tuple[float, 
 
     torch.set_num_threads(1)
     config = RunConfig(task=task, method="tdqn-vis", critic="oracle", steps=0, seed=seed,
-                       eval_episodes=1, checkpoint_every=10**9)
+                       eval_episodes=1, checkpoint_every=10**9, protocol="heldout")
     for name, value in FORMS[form].items():
         setattr(config.shaping if hasattr(config.shaping, name) else config.agent, name, value)
     with tempfile.TemporaryDirectory() as out:

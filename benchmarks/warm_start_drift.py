@@ -53,7 +53,8 @@ def run_variant(task: str, variant: str, steps: int, seed: int) -> list[dict]:
     from vias.train.loop import Trainer
 
     config = _paper_form(RunConfig(task=task, method="tdqn-vis", critic="oracle", steps=steps,
-                                   eval_every=500, seed=seed, checkpoint_every=10**9))
+                                   eval_every=500, seed=seed, checkpoint_every=10**9,
+                                   protocol="heldout"))
     if variant in ("init", "init+fresh"):
         config.agent.init_weight = 4.0
     if variant in ("fresh", "init+fresh"):

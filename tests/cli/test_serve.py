@@ -206,7 +206,8 @@ def test_export_writes_programs_that_replay(run_folder, tmp_path, capsys):
     outcomes = {seed: greedy_episode(policy, seed).success for seed in range(10)}
     assert any(outcomes.values()), "the VIS-trained policy should solve some test instance"
     tried = {True: False, False: False}
-    env = HouseholdEnv("setup-table", "test")
+    env = HouseholdEnv("setup-table", "test", protocol=policy.config.protocol,
+                       home_seed=policy.config.home_seed)
     for seed, success in outcomes.items():
         if tried[success]:
             continue
@@ -217,6 +218,7 @@ def test_export_writes_programs_that_replay(run_folder, tmp_path, capsys):
         header, lines = parse_program(out.read_text())
         assert header["success"].startswith("yes" if success else "no")
         assert header["goal"] and "Setup Table" in header["task"]
+        assert header["protocol"] == f"{policy.config.protocol} (home seed 0)"
         assert lines and all(PROGRAM_LINE.match(line) for line in lines), lines
         replayed, steps = replay_program(env, seed, lines)
         assert replayed == success and steps == len(lines)

@@ -44,7 +44,7 @@ def test_a_missing_key_fails_before_training(tmp_path, capsys, monkeypatch):
 
 
 def test_vis_from_demonstration_transcripts(tmp_path):
-    env = HouseholdEnv("setup-table")
+    env = HouseholdEnv("setup-table", protocol="paper")  # the protocol of `vias train`
     lines = []
     for seed in range(3):
         env.reset(options={"instance_seed": seed})

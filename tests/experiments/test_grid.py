@@ -186,13 +186,16 @@ def test_bad_config_files(tmp_path):
 
 def test_shipped_configs_load():
     configs = shipped_configs()
-    for name in ("ablation-beta", "ablation-query-every", "ablation-critic-quality",
+    for name in ("ablation-beta", "ablation-query-every", "critic-quality",
                  "ablation-beta-schedule", "paper-figure2"):
         assert name in configs
         spec = load_sweep_file(name)
         assert spec.expand()
-    quality = load_sweep_file("ablation-critic-quality")
-    assert quality.critics == ["oracle:0", "oracle:0.02", "oracle:0.05", "oracle:0.1"]
+    quality = load_sweep_file("critic-quality")
+    assert quality.critics == ["oracle:0", "oracle:0.02", "oracle:0.05", "oracle:0.1",
+                               "oracle:0.2", "oracle:0.3", "random", "minilm"]
+    assert quality.overrides["protocol"] == "paper"
+    assert all(run.config.protocol == "paper" for run in quality.expand())
     assert load_sweep_file("ablation-beta-schedule").vary == {
         "beta_schedule": ["constant", "adaptive"]}
     assert None in load_sweep_file("ablation-query-every").vary["query_every"]
@@ -222,3 +225,14 @@ def test_flags_override_the_config_file(tmp_path):
     assert spec.seeds == [4]
     assert spec.overrides["eval_every"] == 50 and spec.overrides["hidden_size"] == 32
     assert path == tmp_path / "sweep.toml"
+
+
+def test_sweep_protocol_flag_sets_every_run():
+    args = build_parser().parse_args(["sweep", "--tasks", "setup-table", "--methods", "tdqn",
+                                      "--seeds", "0-1", "--protocol", "heldout", "--out", "x"])
+    spec, _ = spec_from_args(args)
+    assert spec.overrides["protocol"] == "heldout"
+    assert {r.config.protocol for r in spec.expand()} == {"heldout"}
+    args = build_parser().parse_args(["sweep", "--config", "paper-figure2", "--out", "x"])
+    spec, _ = spec_from_args(args)
+    assert {r.config.protocol for r in spec.expand()} == {"paper"}

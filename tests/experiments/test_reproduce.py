@@ -27,6 +27,9 @@ def test_quick_plan():
     assert all(r.config.steps == reproduce.QUICK_STEPS for r in runs)
     assert all(r.config.eval_every == 500 for r in runs)
     assert str(plan.out) == reproduce.QUICK_OUT
+    assert all(r.config.protocol == "paper" for r in runs)  # the paper's protocol
+    heldout = reproduce.quick_plan(protocol="heldout").spec.expand()
+    assert all(r.config.protocol == "heldout" for r in heldout)
 
 
 def test_full_plan_is_the_papers_grid():
@@ -38,11 +41,12 @@ def test_full_plan_is_the_papers_grid():
     assert len(learning) == 3 * 5 * 10
     assert all(r.config.steps == 20_000 and r.config.eval_every == 1000 for r in learning)
     assert all(r.config.eval_episodes == 10 for r in learning)
+    assert all(r.config.protocol == "paper" for r in learning)
     assert str(plan.out) == "elsewhere"
 
 
 def test_reproduce_command_end_to_end(tmp_path, monkeypatch, capsys, tiny):
-    def tiny_plan(out=None, critic="minilm"):
+    def tiny_plan(out=None, critic="minilm", protocol="paper"):
         spec = SweepSpec.create(tasks="setup-table", methods="tdqn,llm-greedy",
                                 critics="oracle", seeds="0", steps=80,
                                 overrides=tiny_overrides(tiny, eval_every=40))

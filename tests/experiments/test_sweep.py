@@ -203,7 +203,7 @@ def test_cli_sweep_usage_errors(tmp_path, capsys):
     assert "--out is required" in capsys.readouterr().err
     assert main(["sweep", "--set", "novalue", "--out", str(tmp_path)]) == 2
     assert main(["sweep", "--list-configs"]) == 0
-    assert "ablation-critic-quality" in capsys.readouterr().out
+    assert "critic-quality" in capsys.readouterr().out
 
 
 def test_ray_backend(tmp_path, tiny):

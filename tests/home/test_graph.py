@@ -233,16 +233,18 @@ def test_to_graph_reflects_the_moves():
     state = run(
         world, state,
         Action(WALK, COUNTER), Action(GRAB, PLATE), Action(GRAB, MUG), Action(WALK, TABLE),
-        Action(PUT_ON, PLATE, TABLE), Action(WALK, CABINET), Action(OPEN, CABINET),
-        Action(GRAB, PLATE_IN_CABINET), Action(WALK, LIVINGROOM), Action(WALK, TV),
-        Action(PLUG_IN, TV), Action(SWITCH_ON, TV),
+        Action(PUT_ON, PLATE, TABLE), Action(WALK, LIVINGROOM), Action(WALK, TV),
+        Action(PLUG_IN, TV), Action(SWITCH_ON, TV), Action(WALK, KITCHEN), Action(WALK, CABINET),
+        Action(OPEN, CABINET), Action(GRAB, PLATE_IN_CABINET), Action(WALK, LIVINGROOM),
+        Action(WALK, TV),
     )
     graph = world.to_graph(state)
     again = SceneGraph.from_dict(graph.to_dict())  # a valid VirtualHome graph
     assert again.nodes == graph.nodes and again.edges == graph.edges
     # the plate is on the table now, in the kitchen, and no longer on the counter
     assert _edges_of(graph, PLATE) == {("ON", TABLE), ("INSIDE", KITCHEN)}
-    # held objects: in the agent's room, held in the right and the left hand
+    # held objects: in the agent's room, the mug in the left hand it took, the other plate
+    # in the right hand the first plate freed
     assert _edges_of(graph, MUG) == {("INSIDE", LIVINGROOM)}
     assert _edges_of(graph, PLATE_IN_CABINET) == {("INSIDE", LIVINGROOM)}
     assert state.held == (PLATE_IN_CABINET, MUG)
@@ -267,8 +269,8 @@ def test_to_graph_loads_back_into_the_same_state():
         Action(WALK, CABINET), Action(OPEN, CABINET), Action(GRAB, PLATE_IN_CABINET),
         Action(WALK, COUNTER), Action(PUT_ON, PLATE_IN_CABINET, COUNTER), Action(GRAB, MUG),
         Action(WALK, LIVINGROOM), Action(WALK, SOFA), Action(PUT_ON, MUG, SOFA),
-        Action(WALK, REMOTE), Action(GRAB, REMOTE), Action(WALK, SOFA), Action(SIT, SOFA),
-        Action(SWITCH_ON, TV),
+        Action(WALK, REMOTE), Action(GRAB, REMOTE), Action(WALK, TV), Action(SWITCH_ON, TV),
+        Action(WALK, SOFA), Action(SIT, SOFA),
     )
     reloaded = World(world.to_graph(state), interactive=world.properties.keys() - set(world.rooms))
     start = reloaded.initial_state()

@@ -66,8 +66,8 @@ def test_description_after_opening_grabbing_and_sitting():
         "You are in the livingroom. You see a tv (off, unplugged), a sofa, a coffeetable with a "
         "remotecontrol on it, a floorlamp (off) and a book. You hold the plate 1 and the mug."
     )
-    state = run(world, state, Action(WALK, TV), Action(PLUG_IN, TV), Action(SWITCH_ON, TV),
-                Action(WALK, SOFA), Action(PUT_ON, MUG, SOFA), Action(SIT, SOFA))
+    state = run(world, state, Action(WALK, SOFA), Action(PUT_ON, MUG, SOFA), Action(WALK, TV),
+                Action(PLUG_IN, TV), Action(SWITCH_ON, TV), Action(WALK, SOFA), Action(SIT, SOFA))
     assert describe(world, state) == (
         "You are in the livingroom. You see a tv (on), a sofa with a mug on it, a coffeetable "
         "with a remotecontrol on it, a floorlamp (off) and a book. You sit on the sofa. You "

@@ -342,27 +342,31 @@ def test_switch_is_not_admissible_when_unplugged_and_plug_in_fixes_it():
     assert PLUG_IN not in templates_of(world, run(world, state, walk(LIVINGROOM), walk(TV)))
 
 
-def test_a_remote_control_switches_the_tv_of_its_room_only():
+def test_a_held_remote_control_switches_the_tv_only_close_to_it():
+    """VirtualHome accepts ``[switchon] <tv>`` only when the character is close to the tv."""
     world, state = tiny_world()
-    state = run(world, state, walk(LIVINGROOM), walk(COFFEETABLE), grab(REMOTE), walk(SOFA))
-    assert switch_on(TV) in world.admissible(state)  # from the sofa, with the remote
-    assert switch_on(LAMP) not in world.admissible(state)  # the remote is for the tv
-    seated = run(world, state, sit(SOFA))
-    on = run(world, seated, switch_on(TV))
+    state = run(world, state, walk(LIVINGROOM), walk(COFFEETABLE), grab(REMOTE))
+    assert switch_on(TV) not in world.admissible(state)  # at the coffeetable, remote in hand
+    at_sofa = run(world, state, walk(SOFA))
+    assert switch_on(TV) not in world.admissible(at_sofa)
+    assert switch_on(TV) not in world.admissible(run(world, at_sofa, sit(SOFA)))
+    at_tv = run(world, state, walk(TV))
+    assert switch_on(TV) in world.admissible(at_tv)
+    assert switch_on(LAMP) not in world.admissible(at_tv)  # the remote is no lamp switch
+    on = run(world, at_tv, switch_on(TV))
     assert on.switched_on == {TV}
     assert switch_off(TV) in world.admissible(on)
-    in_kitchen = run(world, state, walk(KITCHEN))
-    assert SWITCH_ON not in templates_of(world, in_kitchen)
-    assert SWITCH_OFF not in templates_of(world, run(world, on, STAND, walk(KITCHEN)))
-    # not without the remote in hand
-    dropped = run(world, state, walk(COFFEETABLE), put_on(REMOTE, COFFEETABLE), walk(SOFA))
-    assert switch_on(TV) not in world.admissible(dropped)
+    assert switch_off(TV) not in world.admissible(run(world, on, walk(SOFA)))
+    # the same without the remote: it adds nothing
+    dropped = run(world, at_tv, walk(COFFEETABLE), put_on(REMOTE, COFFEETABLE), walk(TV))
+    assert switch_on(TV) in world.admissible(dropped)
 
 
 def test_a_remote_control_does_not_switch_an_unplugged_tv():
     world, state = tiny_world(tv_unplugged=True)
-    state = run(world, state, walk(LIVINGROOM), walk(REMOTE), grab(REMOTE), walk(SOFA))
+    state = run(world, state, walk(LIVINGROOM), walk(REMOTE), grab(REMOTE), walk(TV))
     assert SWITCH_ON not in templates_of(world, state)
+    assert plug_in(TV) in world.admissible(state)
 
 
 # -- sitting --------------------------------------------------------------------------------
@@ -494,6 +498,9 @@ def check_invariants(world: World, state, admissible) -> None:
                 assert relation == "INSIDE"
     assert state.held == tuple(sorted(held_by_location))
     assert len(state.held) <= 2
+    assert state.right_hand in (NO_OBJECT, *state.held)
+    if len(state.held) == 2:  # one object in each hand
+        assert state.right_hand != NO_OBJECT
     graph = world.to_graph(state)
     character = graph.character().id
     placed: dict[int, list[tuple[str, int]]] = {i: [] for i in movables}
@@ -532,11 +539,18 @@ def check_invariants(world: World, state, admissible) -> None:
             assert action.arg0 not in hidden and action.arg0 not in state.held
         if action.template in (PUT_ON, PUT_IN):
             assert action.arg0 in state.held and action.arg1 == state.anchor
+        if action.template == OPEN:  # VirtualHome: "is still on"
+            assert action.arg0 not in state.switched_on
+        if action.template in (SWITCH_ON, SWITCH_OFF):  # close, remote control or not
+            target = action.arg0
+            assert target == state.anchor or target in state.held or (
+                target in world.movable_index and world.anchor_of(state, target) == state.anchor
+            )
     templates = {a.template for a in admissible}
     if state.sitting != NO_OBJECT:
         assert WALK not in templates
     if len(state.held) == 2:  # two hands, both full
-        assert templates.isdisjoint({GRAB, OPEN, CLOSE})
+        assert templates.isdisjoint({GRAB, OPEN, CLOSE, PLUG_IN})
     # the description: nothing hidden, nothing held described as lying somewhere
     description = describe(world, state)
     names = world.names

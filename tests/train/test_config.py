@@ -58,3 +58,19 @@ def test_config_round_trips_through_json():
     import json
 
     assert RunConfig.from_dict(json.loads(config.to_json())) == config
+
+
+def test_protocol_flags_and_the_protocol_of_older_runs(tmp_path, capsys):
+    config = dataclass_from_args(RunConfig, parse(["--out", "x", "--protocol", "heldout",
+                                                   "--home-seed", "3"]))
+    assert (config.protocol, config.home_seed) == ("heldout", 3)
+    assert RunConfig().protocol == "paper"
+    env = config.make_env("test")
+    assert (env.protocol, env.home_seed) == ("heldout", 3)
+    # a config written before protocols existed was a held-out run
+    older = RunConfig().to_dict()
+    del older["protocol"]
+    assert RunConfig.from_dict(older).protocol == "heldout"
+    out = tmp_path / "run"
+    assert main(["train", "--out", str(out), "--quiet", "--protocol", "fixed"]) == 2
+    assert "unknown protocol 'fixed'" in capsys.readouterr().err and not out.exists()

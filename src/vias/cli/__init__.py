@@ -13,6 +13,7 @@ import sys
 import threading
 
 COMMAND_MODULES = (
+    "tasks",
     "plan",
     "play",
     "train",

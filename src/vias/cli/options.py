@@ -89,3 +89,21 @@ def given_flags(cls, args: argparse.Namespace) -> set[str]:
         elif getattr(args, f.name, _UNSET) is not _UNSET:
             names.add(f.name)
     return names
+
+
+def add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
+    """--protocol and --home-seed, with RunConfig's defaults, for commands that play tasks."""
+    from vias.home.tasks import PROTOCOLS
+    from vias.train.config import RunConfig
+
+    defaults = RunConfig()
+    parser.add_argument(
+        "--protocol", choices=PROTOCOLS, default=defaults.protocol,
+        help="paper: every instance in one fixed home, test instances from the training "
+        "distribution (the paper's); heldout: fresh homes, held-out homes and goal "
+        f"combinations (default: {defaults.protocol})",
+    )
+    parser.add_argument(
+        "--home-seed", type=int, default=defaults.home_seed,
+        help=f"paper protocol: the seed of the one generated home (default: {defaults.home_seed})",
+    )

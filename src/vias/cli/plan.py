@@ -6,6 +6,7 @@ import json
 import sys
 
 from vias.cli import UsageError
+from vias.cli.options import add_protocol_arguments
 from vias.home import TASKS, SceneFormatError, SceneGraph, TaskError, get_task
 from vias.home.planner import PlanBudgetExceeded, plan
 
@@ -15,6 +16,7 @@ def register(subparsers) -> None:
     parser.add_argument("--task", required=True, help=f"one of {', '.join(TASKS)}")
     parser.add_argument("--seed", type=int, default=0, help="instance seed (default 0)")
     parser.add_argument("--split", choices=("train", "test"), default="train")
+    add_protocol_arguments(parser)
     parser.add_argument(
         "--scene", help="a VirtualHome scene graph JSON instead of a generated home"
     )
@@ -26,7 +28,7 @@ def load_instance(args):
     try:
         task = get_task(args.task)
         scene = SceneGraph.load(args.scene) if args.scene else None
-        return task.sample(args.seed, args.split, scene)
+        return task.sample(args.seed, args.split, scene, args.protocol, args.home_seed)
     except (TaskError, SceneFormatError) as error:
         raise UsageError(str(error)) from None
 
@@ -42,6 +44,7 @@ def run(args) -> int:
     result = {
         "task": instance.task,
         "seed": args.seed,
+        "protocol": args.protocol,
         "goal": instance.goal_text,
         "solvable": steps is not None,
         "length": None if steps is None else len(steps),
@@ -51,7 +54,8 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(result))
         return 0
-    print(f"Task: {instance.task} (seed {args.seed}, {args.split} split)")
+    print(f"Task: {instance.task} (seed {args.seed}, {args.split} split, "
+          f"{args.protocol} protocol)")
     print(f"Goal: {instance.goal_text}")
     if steps is None:
         print("No plan reaches the goal.")

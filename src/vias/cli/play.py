@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from vias.cli import UsageError
+from vias.cli.options import add_protocol_arguments
 from vias.home import TASKS, SceneFormatError, SceneGraph, TaskError
 from vias.home.env import HouseholdEnv
 from vias.home.planner import plan
@@ -18,6 +19,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="instance seed (default 0)")
     parser.add_argument("--split", choices=("train", "test"), default="test")
+    add_protocol_arguments(parser)
     parser.add_argument(
         "--scene", help="a VirtualHome scene graph JSON instead of a generated home"
     )
@@ -35,7 +37,8 @@ def register(subparsers) -> None:
 def make_env(args) -> HouseholdEnv:
     try:
         scene = SceneGraph.load(args.scene) if args.scene else None
-        return HouseholdEnv(args.task, split=args.split, scene=scene)
+        return HouseholdEnv(args.task, split=args.split, scene=scene, protocol=args.protocol,
+                            home_seed=args.home_seed)
     except (TaskError, SceneFormatError, ValueError) as error:
         raise UsageError(str(error)) from None
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 from vias.cli import UsageError
+from vias.home.tasks import PAPER, PROTOCOLS
 
 
 def register(subparsers) -> None:
@@ -23,6 +24,9 @@ def register(subparsers) -> None:
                         "--quick, runs/reproduce without)")
     parser.add_argument("--critic", default="minilm", help="critic spec (default minilm); "
                         "--quick adds oracle:0.05 beside it")
+    parser.add_argument("--protocol", choices=PROTOCOLS, default=PAPER,
+                        help="paper (default: one fixed home per task, as the paper) or "
+                        "heldout (held-out homes and goal combinations)")
     parser.add_argument("--workers", type=int, help="runs at a time (default: CPU count)")
     parser.add_argument("--backend", choices=("local", "ray"), default="local")
     parser.add_argument("--address", help="ray: cluster address")
@@ -38,7 +42,7 @@ def run(args) -> int:
     from vias.experiments.sweep import format_duration, run_sweep
 
     try:
-        plan = (quick_plan if args.quick else full_plan)(args.out, args.critic)
+        plan = (quick_plan if args.quick else full_plan)(args.out, args.critic, args.protocol)
     except SweepError as error:
         raise UsageError(str(error)) from None
     started = time.perf_counter()
@@ -47,6 +51,8 @@ def run(args) -> int:
     command = "vias reproduce" + (" --quick" if args.quick else "") + f" --out {plan.out}"
     if args.critic != "minilm":
         command += f" --critic {args.critic}"
+    if args.protocol != PAPER:
+        command += f" --protocol {args.protocol}"
     summary = run_sweep(plan.spec, plan.out, workers=args.workers, backend=args.backend,
                         address=args.address, progress=printer(args.quiet),
                         command=plan.spec.command(plan.out))

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from vias.cli import UsageError
+from vias.home.tasks import PROTOCOLS
 
 EPILOG = """\
 examples:
@@ -41,6 +42,9 @@ def register(subparsers) -> None:
                       "(repeatable), e.g. --set eval_every=500")
     grid.add_argument("--vary", action="append", default=[], metavar="FIELD=V1,V2",
                       help="one run per value of a field (repeatable: every combination)")
+    grid.add_argument("--protocol", choices=PROTOCOLS,
+                      help="paper (one fixed home, the paper's) or heldout (held-out homes); "
+                      "the same as --set protocol=... (default: paper)")
     grid.add_argument("--baselines", help="methods run once without the --vary values")
     grid.add_argument("--name", help="put the runs under OUT/NAME/")
     run = parser.add_argument_group("running")
@@ -88,11 +92,13 @@ def spec_from_args(args):
             value = getattr(args, key)
             if value is not None:
                 data[key] = value
-        if args.overrides:
+        if args.overrides or args.protocol:
             overrides = dict(data.get("overrides") or {})
             for text in args.overrides:
                 name, value = parse_assignment(text)
                 overrides[name] = parse_value(value)
+            if args.protocol:
+                overrides["protocol"] = args.protocol
             data["overrides"] = overrides
         if args.vary:
             vary = dict(data.get("vary") or {})

@@ -81,7 +81,8 @@ def play_checkpoint(args) -> int:
     config = RunConfig.from_dict(saved["config"])
     if args.task and args.task != config.task:
         print(f"note: the policy was trained on {config.task}; playing {args.task}")
-    env = HouseholdEnv(args.task or config.task, split=args.split, scene=args.scene)
+    env = HouseholdEnv(args.task or config.task, split=args.split, scene=args.scene,
+                       protocol=config.protocol, home_seed=config.home_seed)
     tokenizer = Tokenizer.from_dict(saved["tokenizer"])
     learner = build_learner(config.agent, tokenizer, env)
     learner.load_state_dict(saved["learner"])

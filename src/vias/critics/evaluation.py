@@ -24,6 +24,7 @@ from vias.critics.base import Critic, CriticQuery
 from vias.critics.oracle import PlannerContext
 from vias.home.env import HouseholdEnv
 from vias.home.planner import plan, q_star
+from vias.home.tasks import HELDOUT
 
 
 @dataclass
@@ -37,16 +38,17 @@ class CriticReport:
     queries: int
     seconds_per_query: float
     is_language_model: bool
+    protocol: str = HELDOUT
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
 def sample_states(task: str, count: int, seed: int = 0, split: str = "test",
-                  optimal_share: float = 0.6):
+                  optimal_share: float = 0.6, protocol: str = HELDOUT, home_seed: int = 0):
     """``count`` (env snapshot, query) pairs from walks on ``task``'s instances."""
     rng = np.random.default_rng(seed)
-    env = HouseholdEnv(task, split)
+    env = HouseholdEnv(task, split, protocol=protocol, home_seed=home_seed)
     picked = []
     instance_seed = 0
     while len(picked) < count:
@@ -91,8 +93,9 @@ def _ranks(values: np.ndarray) -> np.ndarray:
 
 
 def evaluate_critic(critic: Critic, task: str, states: int = 200, seed: int = 0,
-                    gamma: float = 0.9, split: str = "test") -> CriticReport:
-    queries = sample_states(task, states, seed, split)
+                    gamma: float = 0.9, split: str = "test", protocol: str = HELDOUT,
+                    home_seed: int = 0) -> CriticReport:
+    queries = sample_states(task, states, seed, split, protocol=protocol, home_seed=home_seed)
     started = time.perf_counter()
     answers = critic.score(queries)
     elapsed = time.perf_counter() - started
@@ -121,4 +124,5 @@ def evaluate_critic(critic: Critic, task: str, states: int = 200, seed: int = 0,
         queries=len(queries),
         seconds_per_query=elapsed / max(1, len(queries)),
         is_language_model=critic.is_language_model,
+        protocol=protocol,
     )

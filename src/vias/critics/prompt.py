@@ -44,7 +44,7 @@ __all__ = [
     "yesno_messages",
 ]
 
-PROMPT_VERSION = "vias-qvalue-fewshot-v1"
+PROMPT_VERSION = "vias-qvalue-fewshot-v2"
 RATE_PROMPT_VERSION = "vias-rating-v1"
 YESNO_PROMPT_VERSION = "vias-yesno-goal-v1"
 
@@ -117,10 +117,10 @@ _EXAMPLES: tuple[tuple[str, str, tuple[str, ...], tuple[float, ...]], ...] = (
     (
         "turn on the tv",
         "Goal: turn on the tv. Obs: You are in the livingroom. You see a sofa, a tv (off), a "
-        "coffeetable with a remotecontrol on it. You hold the remotecontrol. Previous action: "
-        "grab the remotecontrol.",
-        ("switch on the tv", "put the remotecontrol on the sofa", "walk to the kitchen"),
-        (1.0, 0.2, 0.05),
+        "coffeetable. You hold the remotecontrol. Previous action: grab the remotecontrol.",
+        # the tv switches on only close to it, remote or not (as VirtualHome)
+        ("walk to the tv", "put the remotecontrol on the sofa", "walk to the kitchen"),
+        (0.9, 0.2, 0.05),
     ),
 )
 

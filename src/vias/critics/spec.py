@@ -8,6 +8,8 @@ Valid forms:
 * ``llamacpp`` / ``llamacpp:PATH.gguf`` - a llama.cpp server started by vias.
 * ``oracle`` / ``oracle:SIGMA`` - the planner's exact Q* with Gaussian noise of
   standard deviation SIGMA (not a language model).
+* ``random`` - uniform-random values in [0, 1] (not a language model): the floor of
+  critic quality.
 
 Every critic made here is wrapped by the answer cache
 (:class:`~vias.critics.cache.CachedCritic`). Unless ``offline`` or ``check=False``,
@@ -28,7 +30,8 @@ from vias.critics.cache import CachedCritic, CriticCache
 
 __all__ = ["SPEC_FORMS", "make_critic", "make_inner_critic", "parse_spec"]
 
-SPEC_FORMS = ("minilm", "openai:MODEL", "llamacpp", "llamacpp:PATH.gguf", "oracle", "oracle:SIGMA")
+SPEC_FORMS = ("minilm", "openai:MODEL", "llamacpp", "llamacpp:PATH.gguf", "oracle", "oracle:SIGMA",
+              "random")
 
 
 def _forms() -> str:
@@ -131,11 +134,21 @@ def _oracle(arg: str, spec: str, offline: bool, options: dict[str, Any]) -> Crit
     return oracle_cls(sigma=sigma, **options)
 
 
+def _random(arg: str, spec: str, offline: bool, options: dict[str, Any]) -> Critic:
+    if arg:
+        raise CriticUnavailable(f"the random critic takes no argument, got {spec!r}")
+    from vias.critics.random_critic import RandomCritic
+
+    _check_options(RandomCritic, options, spec)
+    return RandomCritic(**options)
+
+
 _FACTORIES: dict[str, Callable[[str, str, bool, dict[str, Any]], Critic]] = {
     "minilm": _minilm,
     "openai": _openai,
     "llamacpp": _llamacpp,
     "oracle": _oracle,
+    "random": _random,
 }
 
 

@@ -191,10 +191,11 @@ def parse_critics(value: Any) -> list[str]:
 
 
 def is_language_model(critic: str | None) -> bool:
-    """Whether a critic spec names a language model (the oracle is a planner stand-in)."""
+    """Whether a critic spec names a language model (the oracle is a planner stand-in, the
+    random critic a floor)."""
     if critic is None:
         return False
-    return critic.strip().partition(":")[0].lower() != "oracle"
+    return critic.strip().partition(":")[0].lower() not in ("oracle", "random")
 
 
 # -- config fields --------------------------------------------------------------------------

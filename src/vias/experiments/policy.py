@@ -217,7 +217,8 @@ class LoadedPolicy:
             raise PolicyError(f"{folder} is a {self.config.method} run: it learns no policy")
         torch_setup(1)
         self.task = task or self.config.task
-        self.env = HouseholdEnv(self.task, split=split, scene=scene or self.config.scene)
+        self.env = HouseholdEnv(self.task, split=split, scene=scene or self.config.scene,
+                                protocol=self.config.protocol, home_seed=self.config.home_seed)
         self.tokenizer = Tokenizer.from_dict(saved["tokenizer"])
         self.learner = build_learner(self.config.agent, self.tokenizer, self.env)
         self.learner.load_state_dict(saved["learner"])
@@ -316,6 +317,8 @@ class Episode:
     optimal_length: int
     actions: list[str]
     lines: list[str]
+    protocol: str = "heldout"
+    home_seed: int = 0
 
 
 def greedy_episode(policy: LoadedPolicy, seed: int) -> Episode:
@@ -330,7 +333,8 @@ def greedy_episode(policy: LoadedPolicy, seed: int) -> Episode:
         lines.append(info["program"])
         done = terminated or truncated
     return Episode(policy.task, env.split, seed, info["goal"], bool(info["success"]),
-                   int(info["steps"]), int(info["instance"]["optimal_length"]), actions, lines)
+                   int(info["steps"]), int(info["instance"]["optimal_length"]), actions, lines,
+                   env.protocol, env.home_seed)
 
 
 def program_text(episode: Episode, source: str = "") -> str:
@@ -341,6 +345,8 @@ def program_text(episode: Episode, source: str = "") -> str:
         f"# vias export{f' of {source}' if source else ''}",
         f"# task: {get_task(episode.task).title} ({episode.task}), {episode.split} instance "
         f"{episode.seed}",
+        f"# protocol: {episode.protocol}"
+        + (f" (home seed {episode.home_seed})" if episode.protocol == "paper" else ""),
         f"# goal: {episode.goal}",
         f"# success: {outcome} after {episode.steps} steps (optimal {episode.optimal_length})",
     ]

@@ -47,6 +47,14 @@ from vias.experiments.analysis import (
     load_runs,
     ratio_to_tdqn,
 )
+from vias.experiments.curve import (
+    CURVE_FILE,
+    CURVE_METHODS,
+    CurveError,
+    curve_points,
+    draw_curve,
+    save_curve,
+)
 from vias.experiments.grid import safe_name, variant_title
 from vias.experiments.sweep import (
     LOG_FILE,
@@ -380,6 +388,61 @@ def sample_efficiency(section: Section) -> Table:
     return Table(headers, rows)
 
 
+def _protocol_text(protocols: Sequence[str]) -> str:
+    words = {"paper": "paper protocol (one fixed home per task, test instances from the "
+                      "training distribution)",
+             "heldout": "heldout protocol (held-out homes and goal combinations)"}
+    if not protocols:
+        return "runs' protocol"
+    return " and the ".join(words.get(p, f"{p} protocol") for p in protocols)
+
+
+def _has_curve(section: Section) -> bool:
+    critics = {g.critic for g in section.groups if g.method in CURVE_METHODS and g.critic}
+    return len(critics) >= 2 and any(g.method == "tdqn" for g in section.groups)
+
+
+def _curve_blocks(section: Section, out: Path) -> list[Block]:
+    """The critic-quality curve of a section that trained one method with several critics."""
+    if not _has_curve(section):
+        return []
+    try:
+        points, notes = curve_points(section.root, section.groups)
+    except (CurveError, OSError) as error:
+        return [("h3", "Critic quality and benefit"), ("p", f"Not drawn: {error}")]
+    if not points:
+        return [("h3", "Critic quality and benefit"), ("p", "Not drawn: " + (
+            "; ".join(notes) or "no critic quality could be measured"))]
+    stem = out / f"{section.prefix}critic-quality"
+    png, svg = draw_curve(points, stem)
+    curve_file = out / f"{section.prefix}{CURVE_FILE}"
+    save_curve(points, curve_file)
+    rows = [[TASKS[p.task].title if p.task in TASKS else p.task, _method_label_of(p.method),
+             critic_label(p.critic), str(p.seeds), f"{p.top1:.2f}", f"{p.spearman:.2f}",
+             f"{p.auc:.2f}", f"{p.auc_gain:+.2f}", f"{p.final_gain:+.2f}",
+             _fmt_steps(p.steps_to_09), p.steps_ratio] for p in points]
+    table = Table(["task", "method", "critic", "seeds", "top-1", "Spearman", "AUC",
+                   "AUC gain", "final gain", "steps to 0.9", "steps to 0.9 / TDQN"], rows)
+    blocks: list[Block] = [
+        ("h3", "Critic quality and benefit"),
+        ("p", "Each critic's quality is measured as `vias critic-eval` measures it (200 test "
+              "states of the same task and protocol: top-1 agreement and Spearman correlation "
+              "with the planner's Q*); its benefit is the method's gain over TDQN on the same "
+              "task (area under the mean success curve, final success). "
+              f"`vias critic-eval --critic SPEC --task T --curve {out}` places another critic "
+              f"on this curve. Points: {curve_file.name}."),
+        ("figure", FigureRef(png, svg, "Benefit over TDQN against the critic's quality")),
+        ("table", table),
+    ]
+    if notes:
+        blocks.append(("list", notes))
+    return blocks
+
+
+def _method_label_of(method: str) -> str:
+    return METHODS[method].title if method in METHODS else method
+
+
 def critic_usage(section: Section) -> Table:
     headers = ["task", "method", "critic", "runs", "queries", "cache hit rate", "failures",
                "tokens", "cost (USD)"]
@@ -581,10 +644,12 @@ def write_report(
     sections = find_sections(root, include_unfinished)
     env = environment()
     blocks: list[Block] = [("h1", f"vias report: {root}")]
+    protocols = sorted({run.config.protocol for sec in sections for run in sec.runs})
     blocks.append(("p", f"Generated {dt.datetime.now().astimezone().isoformat(timespec='seconds')}"
                         f" from the run folders under {root}. Success rates are greedy "
-                        "evaluations on held-out test instances; curves are means over seeds "
-                        "with 95% bootstrap confidence bands (seeds resampled)."))
+                        f"evaluations on the test instances of the {_protocol_text(protocols)}; "
+                        "curves are means over seeds with 95% bootstrap confidence bands "
+                        "(seeds resampled)."))
     figures: list[FigureRef] = []
     efficiency: list[Table] = []
     summary: dict[str, Any] = {"root": str(root), "environment": env, "sections": []}
@@ -628,6 +693,8 @@ def write_report(
                                 "the same task ('< r' when TDQN never reached 0.9: r uses its "
                                 "last evaluation step)."))
             blocks.append(("table", efficiency_table))
+        curve = _curve_blocks(section, out)
+        blocks.extend(curve)
         usage = critic_usage(section)
         if usage.rows:
             blocks.append(("h3", "Critic usage"))

@@ -6,7 +6,9 @@
   alone) as references: a few minutes on 2 cores. A new user sees what the method does
   with a good critic and what the embedded one gives, not the paper's final numbers.
 - full: the paper's Figure 2 grid, 3 tasks x the paper's 5 methods x 10 seeds, 20,000
-  steps, evaluation every 1,000 steps on 10 held-out instances, minilm, plus LLM-greedy.
+  steps, evaluation every 1,000 steps on 10 instances, minilm, plus LLM-greedy.
+
+Both run the paper's protocol (one fixed home per task) unless told ``heldout``.
 
 Both are ordinary sweeps (rerunning skips finished runs and resumes interrupted ones);
 the report goes to ``<out>/report``.
@@ -18,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vias.experiments.grid import SweepSpec
+from vias.home.tasks import PAPER
 from vias.methods import PAPER_METHODS
 
 QUICK_OUT = "runs/reproduce-quick"
@@ -42,7 +45,8 @@ class Plan:
     description: str
 
 
-def quick_plan(out: str | Path | None = None, critic: str = "minilm") -> Plan:
+def quick_plan(out: str | Path | None = None, critic: str = "minilm",
+               protocol: str = PAPER) -> Plan:
     critics = [critic] if critic == QUICK_ORACLE else [critic, QUICK_ORACLE]
     spec = SweepSpec.create(
         tasks="setup-table",
@@ -50,23 +54,25 @@ def quick_plan(out: str | Path | None = None, critic: str = "minilm") -> Plan:
         critics=critics,
         seeds="0-2",
         steps=QUICK_STEPS,
-        overrides=QUICK_OVERRIDES,
+        overrides={**QUICK_OVERRIDES, "protocol": protocol},
     )
     return Plan(spec, Path(out or QUICK_OUT),
-                f"quick: TDQN vs TDQN+VIAS on Setup Table, 3 seeds x {QUICK_STEPS} steps, "
+                f"quick: TDQN vs TDQN+VIAS on Setup Table ({protocol} protocol), 3 seeds x "
+                f"{QUICK_STEPS} steps, "
                 f"critics {' and '.join(critics)} (the oracle is not a language model), "
                 f"LLM-greedy as reference")
 
 
-def full_plan(out: str | Path | None = None, critic: str = "minilm") -> Plan:
+def full_plan(out: str | Path | None = None, critic: str = "minilm",
+              protocol: str = PAPER) -> Plan:
     spec = SweepSpec.create(
         tasks="all",
         methods=[*PAPER_METHODS, "llm-greedy"],
         critics=critic,
         seeds="0-9",
         steps=20_000,
-        overrides={"eval_every": 1000, "eval_episodes": 10},
+        overrides={"eval_every": 1000, "eval_episodes": 10, "protocol": protocol},
     )
     return Plan(spec, Path(out or FULL_OUT),
                 f"the paper's grid: 3 tasks x {len(PAPER_METHODS)} methods x 10 seeds x "
-                f"20000 steps, critic {critic}, LLM-greedy as reference")
+                f"20000 steps, critic {critic}, {protocol} protocol, LLM-greedy as reference")

@@ -19,21 +19,19 @@ import numpy as np
 from vias.home.actions import NO_OBJECT, TEMPLATE_ARITY, TEMPLATES, Action, ObjectVocabulary
 from vias.home.graph import SceneGraph
 from vias.home.knowledge import CLASSES, ROOMS
-from vias.home.tasks import TaskInstance, get_task
+from vias.home.tasks import (  # noqa: F401  (default_step_limit: part of this API)
+    HELDOUT,
+    TaskInstance,
+    check_protocol,
+    default_step_limit,
+    get_task,
+)
 from vias.home.text import TEXT_WORDS, describe, observation_text
 from vias.home.world import State
 
 CHARSET = string.ascii_letters + string.digits + " .,:;()'-_"
 MAX_OBSERVATION_CHARS = 4000
 MAX_NUMBERED_COPIES = 9
-MIN_STEP_LIMIT = 20
-STEP_LIMIT_FACTOR = 4
-
-
-def default_step_limit(optimal_length: int) -> int:
-    return max(MIN_STEP_LIMIT, STEP_LIMIT_FACTOR * optimal_length)
-
-
 def build_object_vocabulary(scene: SceneGraph | None = None) -> ObjectVocabulary:
     """Every name an object can have: known classes, rooms, their numbered copies."""
     classes = set(CLASSES) | set(ROOMS)
@@ -56,8 +54,12 @@ class HouseholdEnv(gym.Env):
         scene: str | Path | SceneGraph | None = None,
         max_steps: int | None = None,
         render_mode: str | None = None,
+        protocol: str = HELDOUT,
+        home_seed: int = 0,
     ):
         self.task = get_task(task)
+        self.protocol = check_protocol(protocol)
+        self.home_seed = home_seed
         if split not in ("train", "test"):
             raise ValueError(f"unknown split {split!r}: use 'train' or 'test'")
         if max_steps is not None and max_steps <= 0:
@@ -92,14 +94,16 @@ class HouseholdEnv(gym.Env):
         instance_seed = options.get("instance_seed")
         if instance_seed is None:
             instance_seed = int(self.np_random.integers(0, 2**31 - 1))
-        self.instance = self.task.sample(int(instance_seed), self.split, self.scene)
+        self.instance = self.task.sample(
+            int(instance_seed), self.split, self.scene, self.protocol, self.home_seed
+        )
         world = self.instance.world
         self._vocab_id = {
             node_id: self.object_vocabulary.id_of(name) for node_id, name in world.names.items()
         }
         self._vocab_id[NO_OBJECT] = 0
         self._id_cache: dict[Action, tuple[int, int, int]] = {}
-        self.max_steps = self.max_steps_override or default_step_limit(self.instance.optimal_length)
+        self.max_steps = self.max_steps_override or self.instance.step_limit
         self._instance_info = {
             **self.instance.describe(),
             "optimal_length": self.instance.optimal_length,

@@ -1,25 +1,23 @@
 """Optimal plans by breadth-first search over the task-relevant part of the state.
 
 The search expands only actions on the instance's relevant objects (goal objects, their
-holders, goal targets, remote controls, rooms), plus walking to, putting in and opening
-the goal objects' current holders and, while the agent holds something the goal does not
-need, putting that object down at the furniture it stands at or on one surface of the
-room: an action on anything else never shortens a plan, so the search stays exact while
-its branching stays small. Tests check this against a search over every admissible
-action, from initial and from mid-episode states.
+holders, goal targets, remote controls, rooms), plus walking to, putting in, opening and
+switching off the goal objects' current holders (an appliance that is on does not open)
+and, while the agent holds something the goal does not need, putting that object down at
+the furniture it stands at or on one surface of the room: an action on anything else
+never shortens a plan, so the search stays exact while its branching stays small. Tests
+check this against a search over every admissible action, from initial and from
+mid-episode states.
 """
 
 from __future__ import annotations
 
 from heapq import heappop, heappush
 from itertools import count
-from typing import TYPE_CHECKING
 
-from vias.home.actions import NO_OBJECT, OPEN, PUT_IN, PUT_ON, WALK, Action
+from vias.home.actions import NO_OBJECT, OPEN, PUT_IN, PUT_ON, SWITCH_OFF, WALK, Action
+from vias.home.instance import TaskInstance
 from vias.home.world import State
-
-if TYPE_CHECKING:  # tasks.py imports this module
-    from vias.home.tasks import TaskInstance
 
 MAX_EXPANSIONS = 200_000
 
@@ -38,8 +36,11 @@ def relevant_actions(instance: TaskInstance, state: State) -> list[Action]:
         action
         for action in instance.world.admissible(state)
         if _touches_only(action, relevant)
-        or (action.template in (WALK, PUT_ON, PUT_IN, OPEN) and _touches_only(action, extra))
+        or (action.template in _EXTRA_TEMPLATES and _touches_only(action, extra))
     ]
+
+
+_EXTRA_TEMPLATES = frozenset({WALK, PUT_ON, PUT_IN, OPEN, SWITCH_OFF})
 
 
 def _touches_only(action: Action, ids) -> bool:
@@ -103,11 +104,13 @@ def plan(instance: TaskInstance, state: State | None = None, *, prune: bool = Tr
 
 
 def _relevant_now(instance: TaskInstance, state: State) -> frozenset[int]:
-    """What this state adds to the relevant objects, for walking, putting and opening only.
+    """What this state adds to the relevant objects, for walking, putting, opening and
+    switching off only.
 
     Mid-episode the agent may have moved a goal object into other furniture (which must
-    then be reached and maybe opened), or hold objects the goal does not need (which must
-    be put down, at the furniture it stands at or on a surface of the room, to free a hand).
+    then be reached, maybe switched off and opened), or hold objects the goal does not need
+    (which must be put down, at the furniture it stands at or on a surface of the room, to
+    free a hand).
     """
     world = instance.world
     relevant = instance.relevant

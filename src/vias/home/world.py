@@ -7,13 +7,17 @@ Rules follow VirtualHome's preconditions and effects:
   *anchor*, the piece of furniture the object stands on or in (or the object itself when it
   lies directly in the room), and is close to the anchor and to everything on or in it.
 - ``grab OBJ`` needs the object close, visible (not inside a closed container) and a free
-  hand (two hands). ``put OBJ on/in DEST`` needs the object held and DEST close (DEST is
-  the anchor), with SURFACES or CONTAINERS, and open if it opens.
-- ``open``/``close`` need the object close, CAN_OPEN and a free hand.
-- ``switch on/off OBJ`` needs HAS_SWITCH and the object close, and a plugged-in appliance;
-  a remote control held in the tv's room switches the tv from anywhere in that room.
-- ``plug in OBJ`` needs the object close and unplugged. ``sit on OBJ`` needs a SITTABLE
-  object close; a sitting agent must ``stand up`` before walking.
+  hand (two hands): the right hand when it is free, else the left, and the object stays
+  in that hand until it is put down. ``put OBJ on/in DEST`` needs the object held and
+  DEST close (DEST is the anchor), with SURFACES or CONTAINERS, and open if it opens.
+- ``open``/``close`` need the object close, CAN_OPEN and a free hand (VirtualHome would
+  close with both hands full too); an appliance that is switched on does not open
+  (VirtualHome: "is still on").
+- ``switch on/off OBJ`` needs HAS_SWITCH and the object close, and a plugged-in appliance
+  to switch on. A held remote control changes nothing: VirtualHome switches the tv only
+  when the agent is close to it, so the agent walks to the tv, remote or not.
+- ``plug in OBJ`` needs the object close, unplugged and a free hand. ``sit on OBJ`` needs
+  a SITTABLE object close; a sitting agent must ``stand up`` before walking.
 
 Instances of one class are told apart by number: when several interactive objects share a
 class name, they are named ``<class> 1``, ``<class> 2``, ... in ascending node id order
@@ -24,7 +28,7 @@ never change during an episode.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from vias.home.actions import (
     CLOSE,
@@ -48,7 +52,7 @@ from vias.home.knowledge import SCENERY_CATEGORIES, SCENERY_CLASSES
 
 HELD = "HELD"
 REMOTE_CLASS = "remotecontrol"
-TV_CLASS = "tv"
+RIGHT_HAND, LEFT_HAND = "HOLDS_RH", "HOLDS_LH"
 
 
 class InadmissibleAction(ValueError):
@@ -67,6 +71,16 @@ class State:
     opened: frozenset[int]
     switched_on: frozenset[int]
     unplugged: frozenset[int]
+    right_hand: int = NO_OBJECT  # the one of ``held`` in the right hand; any other: left
+
+    def __setstate__(self, values) -> None:
+        values = list(values)
+        if len(values) == len(fields(self)) - 1:
+            # pickled before right_hand existed, when the smallest held id was in the right hand
+            held = values[2]
+            values.append(held[0] if held else NO_OBJECT)
+        for field, value in zip(fields(self), values, strict=True):
+            object.__setattr__(self, field.name, value)
 
 
 def display_names(nodes: Iterable[Node]) -> dict[int, str]:
@@ -161,7 +175,6 @@ class World:
             for prop in ("SURFACES", "CONTAINERS", "CAN_OPEN", "HAS_SWITCH", "SITTABLE", "HAS_PLUG")
         }
         self.remotes = frozenset(i for i in self.movables if self.classes[i] == REMOTE_CLASS)
-        self.tvs = frozenset(i for i in self.furniture if self.classes[i] == TV_CLASS)
         self._texts: dict[Action, str] = {}
 
     # -- the initial state -----------------------------------------------------------------
@@ -267,17 +280,16 @@ class World:
                 if can_put_in:
                     actions.append(Action(PUT_IN, held, anchor))
             if anchor in has["CAN_OPEN"] and free_hand:
-                actions.append(Action(CLOSE if anchor in state.opened else OPEN, anchor))
-            if anchor in state.unplugged:
+                if anchor in state.opened:
+                    actions.append(Action(CLOSE, anchor))
+                elif anchor not in state.switched_on:
+                    actions.append(Action(OPEN, anchor))
+            if anchor in state.unplugged and free_hand:
                 actions.append(Action(PLUG_IN, anchor))
             if anchor in has["SITTABLE"] and state.sitting == NO_OBJECT:
                 actions.append(Action(SIT, anchor))
         switchable = [anchor] if anchor in self.has["HAS_SWITCH"] else []
         switchable.extend(n for n in (*close, *state.held) if n in self.has["HAS_SWITCH"])
-        if self.remotes.intersection(state.held):
-            switchable.extend(
-                tv for tv in sorted(self.tvs) if self.room_of_furniture[tv] == state.room
-            )
         for node_id in dict.fromkeys(switchable):
             if node_id in state.switched_on:
                 actions.append(Action(SWITCH_OFF, node_id))
@@ -299,6 +311,7 @@ class World:
                 state,
                 held=tuple(sorted((*state.held, arg0))),
                 where=self._moved(state, arg0, (HELD, NO_OBJECT)),
+                right_hand=arg0 if state.right_hand == NO_OBJECT else state.right_hand,
             )
         if template in (PUT_ON, PUT_IN):
             relation = "ON" if template == PUT_ON else "INSIDE"
@@ -306,6 +319,7 @@ class World:
                 state,
                 held=tuple(h for h in state.held if h != arg0),
                 where=self._moved(state, arg0, (relation, arg1)),
+                right_hand=NO_OBJECT if arg0 == state.right_hand else state.right_hand,
             )
         if template == OPEN:
             return _replace(state, opened=state.opened | {arg0})
@@ -328,6 +342,10 @@ class World:
         where[self.movable_index[node_id]] = place
         return tuple(where)
 
+    def hand_of(self, state: State, node_id: int) -> str:
+        """The relation VirtualHome writes for a held object: HOLDS_RH or HOLDS_LH."""
+        return RIGHT_HAND if node_id == state.right_hand else LEFT_HAND
+
     # -- text ------------------------------------------------------------------------------
     def action_text(self, action: Action) -> str:
         text = self._texts.get(action)
@@ -340,10 +358,20 @@ class World:
 
     # -- back to VirtualHome ---------------------------------------------------------------
     def to_graph(self, state: State) -> SceneGraph:
-        """The scene graph of a state: relations and object states as VirtualHome writes them."""
+        """The scene graph of a state: relations and object states as VirtualHome writes them.
+
+        Held objects hang from the hand that grabbed them (HOLDS_RH / HOLDS_LH); a sitting
+        character has the SITTING state and an ON edge to its seat. (VirtualHome's stand up
+        clears SITTING but leaves the ON edge; vias drops both.)
+        """
         nodes = {}
+        character = self.graph.character()
         for node_id, node in self.graph.nodes.items():
             states = set(node.states)
+            if character is not None and node_id == character.id:
+                states.discard("SITTING")
+                if state.sitting != NO_OBJECT:
+                    states.add("SITTING")
             if node_id in self.has["CAN_OPEN"]:
                 states -= {"OPEN", "CLOSED"}
                 states.add("OPEN" if node_id in state.opened else "CLOSED")
@@ -362,7 +390,6 @@ class World:
                 dict(node.extra),
             )
         moved = set(self.movables)
-        character = self.graph.character()
         edges = [
             edge
             for edge in self.graph.edges
@@ -374,14 +401,15 @@ class World:
             room = self.room_of(state, node_id)
             edges.append(Edge(node_id, "INSIDE", room))
             if relation == HELD and character is not None:
-                hand = "HOLDS_RH" if state.held.index(node_id) == 0 else "HOLDS_LH"
-                edges.append(Edge(character.id, hand, node_id))
+                edges.append(Edge(character.id, self.hand_of(state, node_id), node_id))
             elif relation != HELD and holder != room:
                 edges.append(Edge(node_id, relation, holder))
         if character is not None:
             edges.append(Edge(character.id, "INSIDE", state.room))
             if state.anchor != NO_OBJECT:
                 edges.append(Edge(character.id, "CLOSE", state.anchor))
+            if state.sitting != NO_OBJECT:
+                edges.append(Edge(character.id, "ON", state.sitting))
         return SceneGraph(nodes=nodes, edges=edges, source=self.graph.source)
 
 
@@ -395,6 +423,7 @@ def _replace(
     opened=None,
     switched_on=None,
     unplugged=None,
+    right_hand=None,
 ) -> State:
     return State(
         state.room if room is None else room,
@@ -405,6 +434,7 @@ def _replace(
         state.opened if opened is None else opened,
         state.switched_on if switched_on is None else switched_on,
         state.unplugged if unplugged is None else unplugged,
+        state.right_hand if right_hand is None else right_hand,
     )
 
 

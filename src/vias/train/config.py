@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from vias.agent.config import AgentConfig
-from vias.home.tasks import TASKS, get_task
+from vias.home.env import HouseholdEnv
+from vias.home.tasks import HELDOUT, PAPER, PROTOCOLS, TASKS, check_protocol, get_task
 from vias.methods import METHODS, get_method
 
 
@@ -112,13 +113,20 @@ class RunConfig:
     seed: int = _help("seed of every random generator of the run", default=0)
     steps: int = _help("environment steps of training", default=20_000)
     eval_every: int = _help("environment steps between evaluations", default=1_000)
-    eval_episodes: int = _help("greedy episodes per evaluation (held-out instances)", default=10)
+    eval_episodes: int = _help("greedy episodes per evaluation (test instances)", default=10)
     checkpoint_every: int = _help("environment steps between checkpoints", default=2_000)
+    protocol: str = _help(
+        f"{' or '.join(PROTOCOLS)}: paper (the paper's: one fixed home per task, training and "
+        "evaluation instances from the same distribution) or heldout (a fresh home per "
+        "instance, evaluation on held-out homes and goal combinations)",
+        default=PAPER,
+    )
+    home_seed: int = _help("paper protocol: the seed of the one generated home", default=0)
     scene: str | None = _help(
         "a VirtualHome scene graph JSON instead of generated homes", default=None
     )
     max_episode_steps: int | None = _help(
-        "step limit of an episode; default max(20, 4 x optimal length)", default=None
+        "step limit of an episode; default: the task's (vias tasks)", default=None
     )
     critic_offline: bool = _help("answer critic queries only from the cache", default=False)
     critic_cache: str | None = _help("critic cache file (default: the user cache)", default=None)
@@ -140,6 +148,9 @@ class RunConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.seed < 0:
             raise ValueError(f"seed must be >= 0, got {self.seed}")
+        check_protocol(self.protocol)
+        if self.home_seed < 0:
+            raise ValueError(f"home_seed must be >= 0, got {self.home_seed}")
         if self.max_episode_steps is not None and self.max_episode_steps < 1:
             raise ValueError("max_episode_steps must be >= 1")
         if self.scene is not None and not Path(self.scene).is_file():
@@ -148,6 +159,12 @@ class RunConfig:
             raise ValueError(f"method {self.method} needs a critic: pass --critic")
         self.agent.validate()
         self.shaping.validate()
+
+    def make_env(self, split: str, max_steps: int | None = None):
+        """An environment of this run's task, protocol and scene (``max_steps``: a step
+        limit other than the run's)."""
+        return HouseholdEnv(self.task, split, self.scene, max_steps or self.max_episode_steps,
+                            protocol=self.protocol, home_seed=self.home_seed)
 
     @property
     def uses_critic(self) -> bool:
@@ -169,6 +186,7 @@ class RunConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RunConfig:
         data = dict(data)
+        data.setdefault("protocol", HELDOUT)  # written before protocols existed
         agent = AgentConfig(**data.pop("agent", {}))
         shaping = ShapingConfig(**data.pop("shaping", {}))
         return cls(**data, agent=agent, shaping=shaping)

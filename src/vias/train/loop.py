@@ -32,7 +32,6 @@ from vias.agent.policy import linear_schedule
 from vias.agent.replay.init_buffer import InitBuffer
 from vias.agent.tokenizer import FILLER_WORDS
 from vias.critics.base import rating_from_values
-from vias.home.env import HouseholdEnv
 from vias.methods import get_method
 from vias.methods.rs import shaped_reward
 from vias.methods.vas import query_interval
@@ -82,11 +81,8 @@ class Trainer:
         self.folder = RunFolder(out)
         self.quiet = quiet
         torch_setup(1)
-        self.env = HouseholdEnv(config.task, "train", config.scene, config.max_episode_steps)
-        self.eval_envs = [
-            HouseholdEnv(config.task, "test", config.scene, config.max_episode_steps)
-            for _ in range(config.eval_episodes)
-        ]
+        self.env = config.make_env("train")
+        self.eval_envs = [config.make_env("test") for _ in range(config.eval_episodes)]
         agent = config.agent
         self.tokenizer = Tokenizer(self.env.vocabulary_words(), max_len=agent.max_tokens,
                                    skip=FILLER_WORDS if agent.drop_fillers else ())
@@ -307,12 +303,7 @@ class Trainer:
 
     def _pretrain_vis(self) -> None:
         shaping = self.config.shaping
-        collector = HouseholdEnv(
-            self.config.task,
-            "train",
-            self.config.scene,
-            shaping.vis_episode_steps or self.config.max_episode_steps,
-        )
+        collector = self.config.make_env("train", shaping.vis_episode_steps)
         steps: list[Step] = []
         if shaping.demos:
             samples = collect_demos(collector, shaping.demos, shaping.vis_observations, steps)

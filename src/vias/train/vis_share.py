@@ -42,6 +42,8 @@ def vis_key(config: RunConfig) -> str:
         "critic": config.critic,
         "seed": config.seed,
         "scene": config.scene,
+        "protocol": config.protocol,
+        "home_seed": config.home_seed,
         "max_episode_steps": config.max_episode_steps,
         "agent": config.agent.to_dict(),
         "shaping": {name: getattr(shaping, name) for name in SHAPING_FIELDS},
