@@ -17,8 +17,9 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "train",
         help="train one agent (task x method x critic x seed) into a run folder",
-        description="Train on the task's train split, evaluating on held-out test instances "
-        "at step 0 and every --eval-every steps. Rerunning into the same --out resumes from "
+        description="Train on the task's train split, evaluating on the test instances of the "
+        "--protocol (paper: the same home and distribution; heldout: held-out homes) at step "
+        "0 and every --eval-every steps. Rerunning into the same --out resumes from "
         "the last checkpoint; a finished run does nothing.",
     )
     parser.add_argument("--out", required=True, help="run folder (created if missing)")

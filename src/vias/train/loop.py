@@ -8,7 +8,7 @@
                            mini-batch with TD + lambda (f - Q)^2 (Eq. 4, 5), plus Eq. 3 on a
                            sample of D_init when init_weight > 0; RS adds eta * rating to r
     evaluation:            at step 0 and every ``eval_every`` steps, greedy episodes on the
-                           held-out test instances (Section 5.3)
+                           protocol's test instances (Section 5.3)
 
 Everything a run needs to continue lives in its checkpoint (networks, optimizer, replay,
 every random generator, the environment's state and counters), so a run killed at any
