@@ -77,7 +77,7 @@ def test_predict_interpolates_between_the_nearest_critics(curve_runs):
     assert prediction.final_gain == pytest.approx((low.final_gain + high.final_gain) / 2)
     beyond = predict(points, "setup-table", spearman=5.0)
     assert beyond.above is None and beyond.auc_gain == pytest.approx(high.auc_gain)
-    with pytest.raises(CurveError, match="no tdqn-vis points on setup-table"):
+    with pytest.raises(CurveError, match="no tdqn-vis points of reference critics"):
         predict(points, "setup-table", "tdqn-vis", spearman=0.5)
     with pytest.raises(CurveError, match="unknown quality axis"):
         predict(points, "setup-table", axis="mae", mae=0.1)
@@ -133,3 +133,26 @@ def test_a_point_round_trips_through_its_dict():
     assert data["auc_gain"] == pytest.approx(0.8)
     fields = CurvePoint.__dataclass_fields__
     assert CurvePoint(**{k: v for k, v in data.items() if k in fields}) == point
+
+
+def test_language_models_are_placed_on_the_curve_not_used_to_draw_it():
+    def point(critic, spearman, auc):
+        return CurvePoint("setup-table", "tdqn-vias", critic, "paper", 3, spearman, spearman,
+                          auc, auc, None, 0.0, 0.0, None, 1000.0)
+
+    points = [point("random", 0.0, 0.0), point("oracle:0.1", 0.4, 0.8),
+              point("minilm", 0.3, -0.1)]
+    assert [p.is_reference for p in points] == [True, True, False]
+    prediction = predict(points, "setup-table", spearman=0.3)
+    assert prediction.below.critic == "random" and prediction.above.critic == "oracle:0.1"
+    assert prediction.auc_gain == pytest.approx(0.6)
+
+
+def test_the_report_checks_each_language_model_against_the_curve(curve_runs, tmp_path, tiny):
+    for seed in (0, 1):
+        fake_run(tiny, curve_runs / f"setup-table/tdqn-vias/minilm/seed{seed}",
+                 [(0, 0.0), (500, 0.2), (1000, 0.4)], method="tdqn-vias", critic="minilm",
+                 seed=seed, steps=1000, protocol="paper")
+    markdown = write_report(curve_runs, tmp_path / "report").markdown.read_text()
+    line = next(ln for ln in markdown.splitlines() if ln.startswith("- minilm on Setup Table"))
+    assert "predicted gain over TDQN" in line and "measured: AUC +0.00" in line

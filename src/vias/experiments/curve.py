@@ -60,6 +60,12 @@ class CurvePoint:
     last_step: float
 
     @property
+    def is_reference(self) -> bool:
+        """A critic of known, graded quality (the oracle at a noise, the random critic): the
+        curve that predicts is drawn through these; language models are placed on it."""
+        return self.critic.partition(":")[0].strip().lower() in ("oracle", "random")
+
+    @property
     def auc_gain(self) -> float:
         return self.auc - self.tdqn_auc
 
@@ -231,16 +237,19 @@ class Prediction:
 def predict(points: Sequence[CurvePoint], task: str, method: str = "tdqn-vias",
             axis: str = "spearman", **quality: float) -> Prediction:
     """The benefit the curve predicts at a critic quality: linear between the two nearest
-    critics of the curve on ``axis`` (the nearest end beyond its range)."""
+    reference critics of the curve on ``axis`` (the nearest end beyond its range). Language
+    models on the curve are not used: their errors are not noise of a known size."""
     if axis not in AXES:
         raise CurveError(f"unknown quality axis {axis!r}: use one of {', '.join(AXES)}")
     value = quality.get(axis)
     if value is None or math.isnan(value):
         raise CurveError(f"predict needs the critic's {axis}")
     mine = sorted((p for p in points if p.task == task and p.method == method
-                   and not math.isnan(getattr(p, axis))), key=lambda p: getattr(p, axis))
+                   and p.is_reference and not math.isnan(getattr(p, axis))),
+                  key=lambda p: getattr(p, axis))
     if not mine:
-        raise CurveError(f"the curve has no {method} points on {task}")
+        raise CurveError(f"the curve has no {method} points of reference critics (oracle, "
+                         f"random) on {task}")
     xs = np.array([getattr(p, axis) for p in mine])
     below = [p for p, x in zip(mine, xs, strict=True) if x <= value]
     above = [p for p, x in zip(mine, xs, strict=True) if x >= value]
@@ -263,16 +272,21 @@ def draw_curve(points: Sequence[CurvePoint], stem: Path, axis: str = "spearman")
     colors = {"tdqn-vis": "#2ca02c", "tdqn-vias": "#d62728"}
     for ax, task in zip(axes, tasks, strict=False):
         for method in CURVE_METHODS:
+            title = {"tdqn-vis": "TDQN+VIS", "tdqn-vias": "TDQN+VIAS"}[method]
             mine = sorted((p for p in points if p.task == task and p.method == method),
                           key=lambda p: getattr(p, axis))
-            if not mine:
-                continue
-            xs = [getattr(p, axis) for p in mine]
-            ax.plot(xs, [p.auc_gain for p in mine], marker="o", color=colors[method],
-                    label={"tdqn-vis": "TDQN+VIS", "tdqn-vias": "TDQN+VIAS"}[method])
-            for p, x in zip(mine, xs, strict=True):
-                ax.annotate(p.critic, (x, p.auc_gain), fontsize=7, xytext=(3, 3),
-                            textcoords="offset points", color="#444444")
+            reference = [p for p in mine if p.is_reference]
+            models = [p for p in mine if not p.is_reference]
+            if reference:
+                ax.plot([getattr(p, axis) for p in reference], [p.auc_gain for p in reference],
+                        marker="o", color=colors[method], label=f"{title}, oracle / random")
+            if models:
+                ax.plot([getattr(p, axis) for p in models], [p.auc_gain for p in models],
+                        marker="*", markersize=11, linestyle="none", color=colors[method],
+                        label=f"{title}, language models")
+            for p in mine:
+                ax.annotate(p.critic, (getattr(p, axis), p.auc_gain), fontsize=7,
+                            xytext=(3, 3), textcoords="offset points", color="#444444")
         ax.axhline(0.0, color="#7f7f7f", linewidth=1, linestyle="--")
         ax.set_title(TASKS[task].title)
         ax.set_xlabel(f"critic quality ({'Spearman with Q*' if axis == 'spearman' else 'top-1'})")
@@ -280,7 +294,7 @@ def draw_curve(points: Sequence[CurvePoint], stem: Path, axis: str = "spearman")
     axes[0].set_ylabel("AUC gain over TDQN")
     handles, labels = axes[0].get_legend_handles_labels()
     if handles:
-        figure.legend(handles, labels, loc="outside lower center", ncols=2, frameon=False)
+        figure.legend(handles, labels, loc="outside lower center", ncols=4, frameon=False)
     figure.suptitle("Benefit over TDQN against the critic's quality", fontsize=11)
     png, svg = stem.with_suffix(".png"), stem.with_suffix(".svg")
     figure.savefig(png, dpi=110)

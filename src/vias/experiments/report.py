@@ -53,6 +53,7 @@ from vias.experiments.curve import (
     CurveError,
     curve_points,
     draw_curve,
+    predict,
     save_curve,
 )
 from vias.experiments.grid import safe_name, variant_title
@@ -434,6 +435,20 @@ def _curve_blocks(section: Section, out: Path) -> list[Block]:
         ("figure", FigureRef(png, svg, "Benefit over TDQN against the critic's quality")),
         ("table", table),
     ]
+    checks = []
+    for point in (p for p in points if not p.is_reference):
+        try:
+            guess = predict(points, point.task, point.method, "spearman", spearman=point.spearman)
+        except CurveError:
+            continue
+        title = TASKS[point.task].title if point.task in TASKS else point.task
+        checks.append(f"{point.critic} on {title} ({_method_label_of(point.method)}): "
+                      f"{guess.describe()}; measured: AUC {point.auc_gain:+.2f}, final "
+                      f"success {point.final_gain:+.2f}")
+    if checks:
+        blocks.append(("p", "The curve through the oracle and random critics, read at each "
+                            "language model's Spearman, against what the model gave:"))
+        blocks.append(("list", checks))
     if notes:
         blocks.append(("list", notes))
     return blocks
