@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import random
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from vias.home.actions import NO_OBJECT
 from vias.home.generate import HomeBuilder, build_home
@@ -106,6 +106,7 @@ class Variant:
     start_weights: dict = field(default_factory=dict)  # relative chance of a start room (1)
     chances: dict = field(default_factory=dict)  # a task's own variations, by name
     step_limit: int | None = None  # None: max(20, 4 x optimal length)
+    fixed_home: bool = False  # one home for every instance (the paper's protocol)
 
 
 class Task:
@@ -168,7 +169,7 @@ class Task:
             rng = _rng(self.name, split, seed, attempt, protocol)
             if scene is not None:
                 built = self._sample_scene(rng, scene)
-            elif protocol == PAPER:
+            elif variant.fixed_home:
                 built = self._sample_home(rng, PAPER_HOME_SEED_OFFSET + home_seed, variant)
             else:
                 built = self._sample_home(
@@ -207,9 +208,10 @@ class Task:
         """The rooms, furniture and distractors of a home. Under a fixed home (the paper's
         protocol) nothing the task may place is ever a distractor, so the home is the same
         whatever the goal; a fresh home only leaves out this goal's ``classes``."""
-        fixed = variant is self.variants[PAPER]
         return build_home(
-            home_seed, exclude=self.placed_classes if fixed else classes, **variant.home_size
+            home_seed,
+            exclude=self.placed_classes if variant.fixed_home else classes,
+            **variant.home_size,
         )
 
     # -- loaded scenes ---------------------------------------------------------------------
@@ -283,26 +285,22 @@ def _put_goal(names: list[str], destination: str) -> str:
     return f"put {join_words([f'the {n}' for n in names])} on the {destination}."
 
 
+_SETUP_HELDOUT = Variant(
+    plan_range=(3, 6),
+    home_size={"distractors": 2, "furnishing": 0.3},
+    rooms_in_play=("kitchen",),
+    goal_sizes=(1, 2),
+    goal_size_weights=(3, 2),
+)
+
+
 class SetupTable(Task):
     name, title, env_id = "setup-table", "Setup Table", "vias/SetupTable-v0"
     placed_classes = TABLEWARE
     sources = ("kitchencounter", "kitchencabinet", "dishwasher")
     variants = {  # noqa: RUF012
-        HELDOUT: Variant(
-            plan_range=(3, 6),
-            home_size={"distractors": 2, "furnishing": 0.3},
-            rooms_in_play=("kitchen",),
-            goal_sizes=(1, 2),
-            goal_size_weights=(3, 2),
-        ),
-        PAPER: Variant(
-            plan_range=(3, 6),
-            home_size={"distractors": 2, "furnishing": 0.3},
-            rooms_in_play=("kitchen",),
-            goal_sizes=(1, 2),
-            goal_size_weights=(3, 2),
-            step_limit=30,
-        ),
+        HELDOUT: _SETUP_HELDOUT,
+        PAPER: replace(_SETUP_HELDOUT, step_limit=30, fixed_home=True),
     }
 
     def _sample_home(self, rng, home_seed, variant):
@@ -332,6 +330,7 @@ class PrepareFood(Task):
             goal_sizes=(1, 2),
             goal_size_weights=(3, 1),
             step_limit=40,
+            fixed_home=True,
         ),
     }
 
@@ -352,26 +351,26 @@ class PrepareFood(Task):
         return _scene_put_task(self, rng, scene, FOOD + UTENSILS, (2, 3), "kitchentable")
 
 
+_TV_HELDOUT = Variant(
+    plan_range=(7, 12),
+    home_size={"distractors": 7, "furnishing": 1.0},
+    rooms_in_play=ROOMS,
+    start_weights={"livingroom": 0},
+    chances={"unplugged": 0.6, "appliance_on": 0.3, "remote_in_goal": 0.7},
+)
+
+
 class TurnOnTV(Task):
     name, title, env_id = "turn-on-tv", "Turn on TV", "vias/TurnOnTV-v0"
     placed_classes = ("remotecontrol",)
     variants = {  # noqa: RUF012
-        HELDOUT: Variant(
-            plan_range=(7, 12),
-            home_size={"distractors": 7, "furnishing": 1.0},
-            rooms_in_play=ROOMS,
-            start_weights={"livingroom": 0},
-            chances={"unplugged": 0.6, "appliance_on": 0.3,
-                     "remote_in_goal": 0.7},
-        ),
-        PAPER: Variant(
+        HELDOUT: _TV_HELDOUT,
+        PAPER: replace(
+            _TV_HELDOUT,
             plan_range=(3, 12),
-            home_size={"distractors": 7, "furnishing": 1.0},
-            rooms_in_play=ROOMS,
-            start_weights={"livingroom": 0},
-            chances={"unplugged": 0.3, "appliance_on": 0.3,
-                     "remote_in_goal": 0.3},
+            chances={"unplugged": 0.3, "appliance_on": 0.3, "remote_in_goal": 0.3},
             step_limit=40,
+            fixed_home=True,
         ),
     }
 
