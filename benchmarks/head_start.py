@@ -15,7 +15,7 @@ the largest drop below step 0, the final success (mean +- std over seeds), steps
 (first evaluation of the mean curve at 0.9) and that over TDQN's. Then the checks:
 
 - VIS and VIAS with ``oracle``: step-0 success >= 0.95, and no evaluation of the mean
-  curve more than 0.1 below its step-0 value;
+  curve more than 0.05 below its step-0 value;
 - VIAS with ``oracle:0.05``: final success >= 0.9, and steps to 0.9 at most a third of
   TDQN's (or TDQN never reaching 0.9 in the budget);
 - minilm: reported as it is, no check.
@@ -41,15 +41,24 @@ PARTS = [
     (["tdqn-vias"], NOISY),
 ]
 EMBEDDED_PART = (["tdqn-vis", "tdqn-vias"], EMBEDDED)
+EXACT_PART = (["tdqn-vis", "tdqn-vias"], EXACT)
 
 
 def sweep_specs(tasks: str, seeds: str, steps: int, with_minilm: bool,
-                with_oracle: bool = True, protocol: str = "heldout") -> list[SweepSpec]:
-    """One sweep per seed and part, seed-major; the oracle's parts (the checks) first."""
+                with_oracle: bool = True, protocol: str = "heldout", only_exact: bool = False,
+                vis_share: str | None = None) -> list[SweepSpec]:
+    """One sweep per seed and part, seed-major; the oracle's parts (the checks) first.
+    ``only_exact``: VIS and VIAS with the exact oracle alone (the head-start checks)."""
+    overrides = {**OVERRIDES, "protocol": protocol}
+    if vis_share:
+        overrides["vis_share"] = str(Path(vis_share).resolve())
+
     def specs(parts):
         return [SweepSpec.create(tasks=tasks, methods=methods, critics=[critic], seeds=[seed],
-                                 steps=steps, overrides={**OVERRIDES, "protocol": protocol})
+                                 steps=steps, overrides=overrides)
                 for seed in parse_seeds(seeds) for methods, critic in parts]
+    if only_exact:
+        return specs([EXACT_PART])
     return (specs(PARTS) if with_oracle else []) + (specs([EMBEDDED_PART]) if with_minilm else [])
 
 
@@ -79,7 +88,8 @@ def checks(group: Aggregate, figures: dict, ratio: str) -> list[tuple[str, bool]
     out = []
     if group.method in ("tdqn-vis", "tdqn-vias") and group.critic == EXACT:
         out.append(("step-0 success >= 0.95", (figures["start"] or 0) >= 0.95))
-        out.append(("never more than 0.1 below step 0", (figures["drop"] or 0) <= 0.1 + 1e-9))
+        out.append(("never more than 0.05 below step 0",
+                    (figures["drop"] or 0) <= 0.05 + 1e-9))
     if group.method == "tdqn-vias" and group.critic == NOISY:
         out.append(("final success >= 0.9", (figures["final"] or 0) >= 0.9 - 1e-9))
         fast = ratio.startswith("<") or (ratio not in ("n/a", "") and float(ratio) <= 1 / 3)
@@ -127,6 +137,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="the tasks' protocol (default heldout: the table in the README)")
     parser.add_argument("--no-minilm", action="store_true", help="leave the minilm runs out")
     parser.add_argument("--only-minilm", action="store_true", help="only the minilm runs")
+    parser.add_argument("--only-exact", action="store_true",
+                        help="only VIS and VIAS with the exact oracle (the head-start checks)")
+    parser.add_argument("--vis-share", default=None,
+                        help="a folder of VIS pre-trainings to share (e.g. another benchmark's "
+                        "vis-share with the same tasks, critic, seeds and protocol)")
     parser.add_argument("--report-only", action="store_true", help="print the table only")
     args = parser.parse_args(argv)
     root = Path(args.out)
@@ -134,7 +149,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.no_minilm and args.only_minilm:
             parser.error("--no-minilm and --only-minilm leave nothing to run")
         for spec in sweep_specs(args.tasks, args.seeds, args.steps, not args.no_minilm,
-                                with_oracle=not args.only_minilm, protocol=args.protocol):
+                                with_oracle=not args.only_minilm, protocol=args.protocol,
+                                only_exact=args.only_exact, vis_share=args.vis_share):
             summary = run_sweep(spec, root, workers=args.workers,
                                 progress=lambda event: print(event.line(), flush=True))
             print(summary.line(), flush=True)

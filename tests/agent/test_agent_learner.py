@@ -332,3 +332,55 @@ def test_init_weight_keeps_d_init_in_the_loss_and_zero_is_exactly_the_paper():
     for _ in range(60):
         last = lrn.update(batch, init)["init_loss"]
     assert last < 0.3 * first
+
+
+def test_the_policy_weights_are_a_polyak_average_of_the_online_ones():
+    lrn = learner(policy_averaging=0.25)
+    init = InitBuffer()
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        actions = random_admissible(rng, 3)
+        init.add(random_obs(rng), actions, rng.random(len(actions)))
+    for _ in range(3):
+        lrn.pretrain_step(init.sample(2, rng))
+    assert all(torch.equal(a, b) for a, b in zip(params(lrn.averaged), params(lrn.online),
+                                                  strict=True))  # training starts there
+    for step in range(3):
+        before = params(lrn.averaged)
+        lrn.update(random_batch(step))
+        expected = [a + 0.25 * (o - a) for a, o in zip(before, params(lrn.online), strict=True)]
+        assert all(torch.allclose(a, e, atol=1e-7) for a, e in
+                   zip(params(lrn.averaged), expected, strict=True))
+    assert not all(torch.equal(a, o) for a, o in zip(params(lrn.averaged), params(lrn.online),
+                                                      strict=True))
+    obs, admissible = [random_obs(rng)], [random_admissible(rng, 4)]
+    assert not np.allclose(lrn.policy_q_values(obs, admissible)[0],
+                           lrn.q_values(obs, admissible)[0])  # the greedy policy's own weights
+
+    restored = learner(policy_averaging=0.25)
+    buffer = io.BytesIO()
+    torch.save(lrn.state_dict(), buffer)
+    buffer.seek(0)
+    restored.load_state_dict(torch.load(buffer, weights_only=False))
+    assert np.array_equal(restored.policy_q_values(obs, admissible)[0],
+                          lrn.policy_q_values(obs, admissible)[0])
+    assert learner().averaged is None  # 0: the greedy policy is the online network
+    plain = learner()
+    assert np.array_equal(plain.policy_q_values(obs, admissible)[0],
+                          plain.q_values(obs, admissible)[0])
+
+
+def test_the_learning_rate_rises_over_the_warmup_and_pretraining_uses_the_full_rate():
+    lrn = learner(lr_warmup_updates=4, lr=1e-3)
+    rates = []
+    for step in range(6):
+        lrn.update(random_batch(step))
+        rates.append(lrn.optimizer.param_groups[0]["lr"])
+    assert rates == pytest.approx([2.5e-4, 5e-4, 7.5e-4, 1e-3, 1e-3, 1e-3])
+    rng = np.random.default_rng(0)
+    init = InitBuffer()
+    actions = random_admissible(rng, 3)
+    init.add(random_obs(rng), actions, rng.random(3))
+    fresh = learner(lr_warmup_updates=4, lr=1e-3)
+    fresh.pretrain_step(init.sample(1, rng))
+    assert fresh.optimizer.param_groups[0]["lr"] == 1e-3

@@ -1,5 +1,8 @@
 """Real learning signals, asserted on the evaluation metric (minutes, not seconds)."""
 
+import multiprocessing
+
+import numpy as np
 import pytest
 
 from vias.train.config import RunConfig
@@ -28,17 +31,21 @@ def test_vis_with_the_exact_oracle_starts_warm(tmp_path):
     assert row["mean_length"] <= 1.5 * row["optimal_length"]
 
 
+def _success_curve(config: RunConfig, out: str) -> list[float]:
+    return [row["success_rate"] for row in train(config, out, quiet=True).metrics]
+
+
 @pytest.mark.slow
-def test_vis_with_the_exact_oracle_keeps_its_head_start_on_prepare_food(tmp_path):
-    # Before D_init stayed in the loss, this fell from 0.7 to 0.0 within the first 125
-    # updates: TD fitted the states the near-random behaviour visits, and the values of the
-    # states and actions it does not visit, those on the greedy path, drifted away.
-    # Measured on the held-out protocol, which this test was written for. Under the paper
-    # protocol (40-step episodes, smaller goals) the same run dips to 0.4 at step 500 before
-    # coming back to 0.8-0.9 (0.9, 0.4, 0.8, 0.9, 0.8): not yet understood.
-    config = RunConfig(task="prepare-food", method="tdqn-vis", critic="oracle", steps=2000,
-                       eval_every=500, seed=0, protocol="heldout")
-    rows = train(config, tmp_path / "vis", quiet=True).metrics
-    success = [row["success_rate"] for row in rows]
-    assert success[0] >= 0.8, success
-    assert min(success[1:]) >= success[0] - 0.2, success
+def test_vis_with_the_exact_oracle_keeps_its_head_start_when_td_begins(tmp_path):
+    # The onset dip (docs/onset-dip.md): with a fresh Adam the first TD update moved every
+    # weight by about lr, and one update took Prepare Food from 0.97 to 0.47. The method
+    # guarantees the mean over seeds, not one seed's float path: 3 seeds, 30 episodes per
+    # evaluation, two processes.
+    configs = [RunConfig(task="prepare-food", method="tdqn-vis", critic="oracle", steps=1500,
+                         eval_every=250, eval_episodes=30, seed=seed) for seed in (0, 1, 2)]
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        curves = pool.starmap(_success_curve, [(config, str(tmp_path / f"seed{config.seed}"))
+                                               for config in configs])
+    mean = np.mean(curves, axis=0)
+    assert mean[0] >= 0.9, curves
+    assert mean[1:].min() >= mean[0] - 0.1, curves

@@ -20,16 +20,19 @@ from vias.train.loop import train
 
 COLUMNS = ("success_rate", "mean_return", "mean_length", "loss", "td_loss", "vas_loss",
            "init_loss", "mean_q")
+# repinned when the defaults changed (TD warm-up, TD on the action value, the averaged
+# greedy policy: docs/onset-dip.md); the evaluation now acts on the averaged weights
 PINNED: list[dict[str, float | None]] = [
     {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0, "loss": None,
      "td_loss": None, "vas_loss": None, "init_loss": None, "mean_q": None},
-    {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0, "loss": 0.0749927073573837,
-     "td_loss": 0.02409982973208221, "vas_loss": 0.009348517749458551,
-     "init_loss": 0.016903843578452673, "mean_q": 0.7233956456184387},
-    {"success_rate": 0.3333333333333333, "mean_return": 0.24300000000000002,
-     "mean_length": 21.333333333333332, "loss": 0.03579607225954533,
-     "td_loss": 0.009600246539339424, "vas_loss": 0.005369162869174033,
-     "init_loss": 0.008665912901051342, "mean_q": 0.7272392928600311},
+    {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0,
+     "loss": 0.05583281091486032, "td_loss": 0.01031594263174786,
+     "vas_loss": 0.008544385280961601, "init_loss": 0.013970518439936522,
+     "mean_q": 0.75238914673145},
+    {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0,
+     "loss": 0.040766312181949614, "td_loss": 0.00749291071202606,
+     "vas_loss": 0.007401959002017975, "init_loss": 0.010408508526161313,
+     "mean_q": 0.7255703771114349},
 ]
 
 

@@ -5,6 +5,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from kill_testlib import RESUME_ENV, kill_mid_training
 from vias.train.folder import NONDETERMINISTIC_COLUMNS, RunFolder
 from vias.train.loop import train
@@ -77,17 +79,21 @@ def _cli(out, config):
     ]
 
 
-def test_resume_after_sigkill_gives_the_same_metrics(tmp_path, tiny):
+@pytest.mark.parametrize("critic_decay", ["constant", "visits"])
+def test_resume_after_sigkill_gives_the_same_metrics(tmp_path, tiny, critic_decay):
+    # "visits": the agent's own counts n(o, a), which weigh the critic, are in the checkpoint
     config = tiny(
         method="tdqn-vias", critic="oracle:0.1", steps=400, checkpoint_every=60, eval_every=100
     )
+    config.agent.critic_decay = critic_decay
     reference = tmp_path / "reference"
     train(config, reference, quiet=True)
 
     out = tmp_path / "killed"
-    kill_mid_training(_cli(out, config), out)
+    command = [*_cli(out, config), "--critic-decay", critic_decay]
+    kill_mid_training(command, out)
 
-    resumed = subprocess.run(_cli(out, config), env=RESUME_ENV, capture_output=True, text=True)
+    resumed = subprocess.run(command, env=RESUME_ENV, capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stderr
     assert comparable(out) == comparable(reference)
     saved = json.loads((out / "config.json").read_text())

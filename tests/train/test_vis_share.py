@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 import socket
+
+import torch
 
 from vias.train.folder import NONDETERMINISTIC_COLUMNS, RunFolder
 from vias.train.loop import train
@@ -69,3 +72,75 @@ def test_the_key_follows_what_vis_depends_on_and_a_dead_lock_is_taken_over(tmp_p
     assert share.lock.read_text().endswith(str(os.getpid()))
     share.save({"x": 1})
     assert share.acquire() == {"x": 1} and not share.lock.exists()
+
+
+def _other_value(name: str, value):
+    """A valid value of an AgentConfig field other than ``value``."""
+    from vias.agent import config as agent_config
+
+    choices = {"td_fit": agent_config.CRITIC_FITS, "beta_schedule": agent_config.BETA_SCHEDULES,
+               "vas_actions": agent_config.VAS_ACTIONS, "critic_trust": agent_config.TRUST_KINDS,
+               "policy": agent_config.POLICIES, "replay": agent_config.REPLAY_KINDS}
+    if name in choices:
+        return next(c for c in choices[name] if c != value)
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, int):
+        return value + 1
+    return value / 2 if 0 < value <= 1 else value + 0.5
+
+
+def _vis_outcome(config):
+    from vias.train.loop import Trainer
+
+    trainer = Trainer(config, "unused", quiet=True)
+    trainer._pretrain_vis()
+    network = {k: v.clone() for k, v in trainer.learner.online.state_dict().items()}
+    return network, trainer.init_buffer.n_pairs, trainer.vis_summary["vis_loss_last"]
+
+
+def test_no_training_only_field_changes_what_vis_computes(tiny):
+    """Each field the VIS key leaves out, changed alone: the same pre-trained network."""
+    from vias.agent.config import training_only_fields
+
+    def config(heads):
+        config = tiny(method="tdqn-vias")
+        config.shaping.vis_rounds = 2  # the DAgger round acts on the pre-trained Q
+        config.agent.heads = heads  # TDQN's validity loss needs independent heads
+        return config
+
+    names = training_only_fields()
+    assert {"td_fit", "fresh_optimizer", "vas_lambda", "init_weight", "temperature"} <= set(names)
+    assert "lr" not in names and "hidden_size" not in names and "critic_fit" not in names
+    for heads in ("conditioned", "independent"):
+        base = config(heads)
+        network, pairs, loss = _vis_outcome(base)
+        for name in names if heads == "conditioned" else ["validity_loss_weight"]:
+            if name == "validity_loss_weight" and heads == "conditioned":
+                continue
+            other = config(heads)
+            setattr(other.agent, name, _other_value(name, getattr(other.agent, name)))
+            other.agent.validate()
+            assert vis_key(other) == vis_key(base), name
+            other_network, other_pairs, other_loss = _vis_outcome(other)
+            assert (other_pairs, other_loss) == (pairs, loss), name
+            assert all(torch.equal(other_network[k], network[k]) for k in network), name
+
+
+def test_a_run_that_trains_otherwise_shares_the_vis_and_keeps_its_own_metrics(tmp_path, tiny):
+    other = {"td_fit": "action", "lr_warmup_updates": 10, "critic_trust": "constant"}
+    alone = tiny(method="tdqn-vias")
+    for name, value in other.items():
+        setattr(alone.agent, name, value)
+    train(alone, tmp_path / "alone", quiet=True)
+
+    share = tmp_path / "share"
+    train(tiny(method="tdqn-vis", vis_share=str(share)), tmp_path / "vis", quiet=True)
+    shared = tiny(method="tdqn-vias", vis_share=str(share))
+    for name, value in other.items():
+        setattr(shared.agent, name, value)
+    train(shared, tmp_path / "shared", quiet=True)
+    assert len(list(share.glob("*.pt"))) == 1  # loaded, not computed again
+    assert _metrics(tmp_path / "shared") == _metrics(tmp_path / "alone")
+    result = json.loads((tmp_path / "shared" / "result.json").read_text())
+    assert result["vis"]["critic_trust"] == 1.0  # its own trust kind, not the sharer's

@@ -15,12 +15,26 @@ BETA_SCHEDULES = ("constant", "adaptive")
 CRITIC_FITS = ("action", "heads")
 VAS_ACTIONS = ("taken", "admissible")
 TRUST_KINDS = ("consistency", "constant")
+CRITIC_DECAYS = ("constant", "visits", "schedule")
 HEAD_KINDS = ("conditioned", "independent")
 
 
-def _help(text: str, default: Any) -> Any:
-    """A field with its default and the one line of help that ``vias train --help`` shows."""
-    return field(default=default, metadata={"help": text})
+def _help(text: str, default: Any, training_only: bool = False) -> Any:
+    """A field with its default and the one line of help that ``vias train --help`` shows.
+
+    ``training_only``: read only after VIS (by the TD updates, acting, replay), so two runs
+    that differ in it share one VIS pre-training (``vias.train.vis_share``)."""
+    return field(default=default, metadata={"help": text, "training_only": training_only})
+
+
+def _training(text: str, default: Any) -> Any:
+    """A field that only training reads (see ``_help``)."""
+    return _help(text, default, training_only=True)
+
+
+def training_only_fields() -> tuple[str, ...]:
+    """The AgentConfig fields that VIS pre-training does not read."""
+    return tuple(f.name for f in fields(AgentConfig) if f.metadata.get("training_only"))
 
 
 @dataclass
@@ -28,30 +42,43 @@ class AgentConfig:
     # --- TD learning ---
     gamma: float = _help("discount factor, in [0, 1]", 0.9)
     lr: float = _help("Adam learning rate (alpha of Eq. 4), > 0", 1e-3)
-    batch_size: int = _help("transitions per update, >= 1", 64)
-    update_every: int = _help("environment steps per learner update, >= 1", 4)
-    learning_starts: int = _help("environment steps before the first update, >= 0", 500)
-    target_sync_every: int = _help("C: learner updates between target-network copies, >= 1", 500)
-    grad_clip_norm: float = _help("max global L2 norm of the gradient, > 0 (inf: no clipping)", 5.0)
-    huber_delta: float = _help("Huber loss: quadratic below this |TD|, linear above, > 0", 1.0)
-    td_fit: str = _help(
-        "TD target y fitted by each used head (TDQN) or by \"action\" Q(o,a)",
-        "heads",
+    batch_size: int = _training("transitions per update, >= 1", 64)
+    update_every: int = _training("environment steps per learner update, >= 1", 4)
+    learning_starts: int = _training("environment steps before the first update, >= 0", 500)
+    target_sync_every: int = _training("C: learner updates between target-network copies, >= 1",
+                                       500)
+    lr_warmup_updates: int = _training(
+        "TD updates over which the learning rate rises linearly from lr / N to lr, >= 0 "
+        "(0: none); Adam's first steps move every weight by about lr",
+        250,
     )
-    double_q: bool = _help(
+    policy_averaging: float = _training(
+        "tau of the Polyak average of the online weights that the greedy policy uses "
+        "(evaluation, serving): after each TD update it moves tau of the way to the online "
+        "weights, in [0, 1] (0: the online network itself)",
+        0.01,
+    )
+    grad_clip_norm: float = _help("max global L2 norm of the gradient, > 0 (inf: no clipping)", 5.0)
+    huber_delta: float = _training("Huber loss: quadratic below this |TD|, linear above, > 0", 1.0)
+    td_fit: str = _training(
+        "TD target y fitted by \"action\" Q(o,a), as VIS and VAS fit f, or by each used "
+        "head (\"heads\", TDQN's form)",
+        "action",
+    )
+    double_q: bool = _training(
         "Double DQN target: the online network picks a', the target values it",
         False,
     )
     # --- VIS / VAS (Eq. 3; Eq. 4 as a loss) and TDQN's validity loss ---
-    vas_lambda: float = _help(
+    vas_lambda: float = _training(
         "lambda = beta / alpha of Eq. 4, weight of the (f - Q)^2 term, >= 0",
         0.1,
     )
-    beta_schedule: str = _help(
+    beta_schedule: str = _training(
         "\"constant\" lambda, or \"adaptive\" (see losses.vas_weights)",
         "constant",
     )
-    adaptive_tolerance: float = _help(
+    adaptive_tolerance: float = _training(
         "adaptive schedule: |f - y| at which the weight is 1/e, > 0",
         0.25,
     )
@@ -59,34 +86,44 @@ class AgentConfig:
         "VIS/VAS fit f to \"action\" Q(o,a) (head mean) or to each of \"heads\"",
         "action",
     )
-    vas_actions: str = _help(
+    vas_actions: str = _training(
         "VAS on every \"admissible\" action the query answered (a query scores them "
         "all), or on the \"taken\" action's f only (the paper's form)",
         "admissible",
     )
-    init_weight: float = _help(
+    init_weight: float = _training(
         "weight of Eq. 3 on D_init during training, >= 0 (0: the paper)",
         4.0,
     )
-    init_batch: int = _help("D_init observations (all their actions) per update, >= 1", 16)
-    critic_trust: str = _help(
+    init_batch: int = _training("D_init observations (all their actions) per update, >= 1", 16)
+    critic_trust: str = _training(
         "\"consistency\": the critic's terms in training (lambda, init_weight) x "
         "exp(-(e / trust_tolerance)^2), e its own Bellman residual over VIS's "
         "collection (values that are not returns fade); \"constant\": as given",
         "consistency",
     )
-    trust_tolerance: float = _help("residual at which the critic's terms fall to 1/e, > 0", 0.1)
-    fresh_optimizer: bool = _help(
+    trust_tolerance: float = _training("residual at which the critic's terms fall to 1/e, > 0", 0.1)
+    critic_decay: str = _training(
+        "how the critic's terms in training fade with the agent's own evidence: "
+        "\"constant\", \"visits\" (each (o, a) pair x n0 / (n0 + n(o, a)), n the agent's "
+        "own tries of a in o) or \"schedule\" (x 0.5 ^ (step / critic_half_life))",
+        "constant",
+    )
+    prior_visits: float = _training("visits: n0, the tries of (o, a) the critic counts as, > 0",
+                                    8.0)
+    critic_half_life: int = _training("schedule: environment steps over which the critic's "
+                                      "terms halve, >= 1", 5000)
+    fresh_optimizer: bool = _training(
         "training starts with a fresh Adam after VIS (the paper: no)",
         True,
     )
-    validity_loss_weight: float = _help("TDQN's BCE on admissible templates/objects, >= 0", 0.0)
+    validity_loss_weight: float = _training("TDQN's BCE on admissible templates/objects, >= 0", 0.0)
     # --- action selection ---
-    policy: str = _help("\"softmax\" (paper), \"epsilon_greedy\" or \"greedy\"", "softmax")
-    temperature: float = _help("softmax temperature, >= 0 (0: greedy); Q lies in 0..1", 0.1)
-    epsilon_start: float = _help("epsilon-greedy: epsilon at step 0, in [0, 1]", 1.0)
-    epsilon_end: float = _help("epsilon-greedy: final epsilon, in [0, 1]", 0.05)
-    epsilon_decay_steps: int = _help("epsilon-greedy: steps of linear decay, >= 1", 10_000)
+    policy: str = _training("\"softmax\" (paper), \"epsilon_greedy\" or \"greedy\"", "softmax")
+    temperature: float = _training("softmax temperature, >= 0 (0: greedy); Q lies in 0..1", 0.1)
+    epsilon_start: float = _training("epsilon-greedy: epsilon at step 0, in [0, 1]", 1.0)
+    epsilon_end: float = _training("epsilon-greedy: final epsilon, in [0, 1]", 0.05)
+    epsilon_decay_steps: int = _training("epsilon-greedy: steps of linear decay, >= 1", 10_000)
     # --- network ---
     heads: str = _help(
         "argument heads see the template, or TDQN's \"independent\" ones",
@@ -106,16 +143,17 @@ class AgentConfig:
     max_tokens: int = _help("observation tokens kept (the rest is cut), >= 1", 128)
     drop_fillers: bool = _help("leave articles and fixed phrases out of the agent's tokens", False)
     # --- replay ---
-    replay: str = _help(
+    replay: str = _training(
         "\"prioritized\" (paper), \"uniform\" or \"reward_split\" (TDQN)",
         "prioritized",
     )
-    buffer_size: int = _help("transitions kept, >= 1", 50_000)
-    per_alpha: float = _help("PER: priority exponent, in [0, 1]", 0.6)
-    per_beta_start: float = _help("PER: initial importance-weight exponent, in [0, 1]", 0.4)
-    per_beta_steps: int = _help("PER: updates over which beta rises linearly to 1, >= 1", 20_000)
-    per_eps: float = _help("PER: added to |TD| so no priority is 0, > 0", 1e-6)
-    positive_fraction: float = _help(
+    buffer_size: int = _training("transitions kept, >= 1", 50_000)
+    per_alpha: float = _training("PER: priority exponent, in [0, 1]", 0.6)
+    per_beta_start: float = _training("PER: initial importance-weight exponent, in [0, 1]", 0.4)
+    per_beta_steps: int = _training("PER: updates over which beta rises linearly to 1, >= 1",
+                                    20_000)
+    per_eps: float = _training("PER: added to |TD| so no priority is 0, > 0", 1e-6)
+    positive_fraction: float = _training(
         "reward_split: share of a batch from r > 0 transitions, [0, 1]",
         0.5,
     )
@@ -125,7 +163,7 @@ class AgentConfig:
         "where the networks run: cpu, cuda (cuda:N), or auto (a GPU when torch sees one)",
         "cpu",
     )
-    target_cache_size: int = _help(
+    target_cache_size: int = _training(
         "distinct o' whose target heads are reused until a sync, >= 0",
         4096,
     )
@@ -142,6 +180,8 @@ class AgentConfig:
         _int_min(c, "update_every", 1)
         _int_min(c, "learning_starts", 0)
         _int_min(c, "target_sync_every", 1)
+        _int_min(c, "lr_warmup_updates", 0)
+        _in(c, "policy_averaging", 0.0, 1.0)
         _pos(c, "grad_clip_norm", allow_inf=True)
         _pos(c, "huber_delta")
         _min(c, "vas_lambda", 0.0)
@@ -153,6 +193,9 @@ class AgentConfig:
         _min(c, "init_weight", 0.0)
         _choice(c, "critic_trust", TRUST_KINDS)
         _pos(c, "trust_tolerance")
+        _choice(c, "critic_decay", CRITIC_DECAYS)
+        _pos(c, "prior_visits")
+        _int_min(c, "critic_half_life", 1)
         _int_min(c, "init_batch", 1)
         _choice(c, "td_fit", CRITIC_FITS)
         _choice(c, "heads", HEAD_KINDS)

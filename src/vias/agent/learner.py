@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -30,6 +31,16 @@ from vias.agent.policy import score_actions
 from vias.agent.replay.base import Batch
 from vias.agent.replay.init_buffer import InitBatch
 from vias.agent.runtime import resolve_device, torch_setup
+
+
+@dataclass(frozen=True)
+class CriticPairWeights:
+    """The critic's weight on each pair of an update: every admissible action of each replayed
+    o [K] (batch order of ``adm_actions``), each taken action [B], each D_init pair [M]."""
+
+    admissible: torch.Tensor
+    taken: torch.Tensor
+    init: torch.Tensor | None = None
 
 
 class TDQNLearner:
@@ -68,6 +79,9 @@ class TDQNLearner:
                 recurrence="native" if self.device.type == "cuda" else "packed",
             ).to(self.device)
         self.target = copy.deepcopy(self.online).requires_grad_(False)
+        # Polyak average of the online weights: the greedy policy (policy_averaging > 0)
+        self.averaged = (copy.deepcopy(self.online).requires_grad_(False)
+                         if config.policy_averaging > 0 else None)
         self.optimizer = _adam(self.online.parameters(), config.lr)
         self.n_updates = 0
         self.n_pretrain_steps = 0
@@ -81,11 +95,20 @@ class TDQNLearner:
         """Q(o, a) of the admissible actions of each state (online network)."""
         return score_actions(self.online, obs_tokens, admissible, self.arity)
 
+    def policy_q_values(
+        self, obs_tokens: Sequence[np.ndarray], admissible: Sequence[np.ndarray]
+    ) -> list[np.ndarray]:
+        """Q(o, a) that the greedy policy acts on (evaluation, serving): the Polyak-averaged
+        weights with ``policy_averaging`` > 0, else the online network's."""
+        network = self.online if self.averaged is None else self.averaged
+        return score_actions(network, obs_tokens, admissible, self.arity)
+
     # ---------------------------------------------------------------- learning
     def update(self, batch: Batch, init: InitBatch | None = None,
-               trust: float = 1.0) -> dict[str, Any]:
+               trust: float = 1.0, pairs: CriticPairWeights | None = None) -> dict[str, Any]:
         """One gradient step on a replay batch (and, with ``init``, on a sample of D_init).
-        ``trust`` scales the critic's terms, vas_lambda and init_weight.
+        ``trust`` scales the critic's terms, vas_lambda and init_weight; ``pairs`` weighs
+        them per (o, a) pair (``vias.methods.evidence``).
 
         Returns floats, all from before the step: ``loss`` (the minimised total), ``td_loss``
         (mean per-head Huber term), ``vas_loss`` (mean (f - Q)^2 / 2 over the transitions with
@@ -129,10 +152,12 @@ class TDQNLearner:
                 heads, batch.obs_index[batch.adm_row], batch.adm_actions, self.arity
             )
             vas, known = losses.vas_loss_admissible(
-                adm_q, adm_mask, batch.adm_f, batch.adm_row, len(batch), cfg.critic_fit
+                adm_q, adm_mask, batch.adm_f, batch.adm_row, len(batch), cfg.critic_fit,
+                None if pairs is None else pairs.admissible.to(self.device),
             )
         else:
-            vas, known = losses.vas_loss(head_q, mask, batch.f, cfg.critic_fit)
+            vas, known = losses.vas_loss(head_q, mask, batch.f, cfg.critic_fit,
+                                         None if pairs is None else pairs.taken.to(self.device))
         weights = losses.vas_weights(batch.f, y, trust * cfg.vas_lambda, cfg.beta_schedule,
                                      cfg.adaptive_tolerance)
         per_sample = td + weights * vas  # Eq. 4 as a loss
@@ -140,7 +165,10 @@ class TDQNLearner:
         zero = torch.zeros((), device=self.device)
         init_loss = zero
         if with_init:  # Eq. 3 on D_init, kept during training
-            init_loss = self._init_loss(init, heads, offset=len(batch.obs_tokens))
+            init_loss = self._init_loss(
+                init, heads, offset=len(batch.obs_tokens),
+                pair_weight=None if pairs is None or pairs.init is None
+                else pairs.init.to(self.device))
             loss = loss + init_weight * init_loss
         validity = zero
         if cfg.validity_loss_weight > 0 and len(batch.adm_row):
@@ -148,7 +176,11 @@ class TDQNLearner:
                 heads, batch.obs_index, batch.adm_row, batch.adm_actions, self.arity, len(batch)
             )
             loss = loss + cfg.validity_loss_weight * validity
-        grad_norm = self._step(loss)
+        grad_norm = self._step(loss, self._td_learning_rate())
+        if self.averaged is not None:  # averaged <- averaged + tau (online - averaged)
+            with torch.no_grad():
+                torch._foreach_lerp_(list(self.averaged.parameters()),
+                                     list(self.online.parameters()), cfg.policy_averaging)
         self.n_updates += 1
         if self.n_updates % cfg.target_sync_every == 0:
             self.sync_target()
@@ -188,20 +220,24 @@ class TDQNLearner:
         Call ``sync_target()`` after pre-training."""
         loss = self._init_loss(init.to(self.device))
         grad_norm = self._step(loss)
+        if self.averaged is not None:  # training starts from the pre-trained weights
+            self.averaged.load_state_dict(self.online.state_dict())
         self.n_pretrain_steps += 1
         return {"vis_loss": float(loss.detach()), "grad_norm": float(grad_norm)}
 
     def _init_loss(self, init: InitBatch, heads: Heads | None = None,
-                   offset: int = 0) -> torch.Tensor:
+                   offset: int = 0, pair_weight: torch.Tensor | None = None) -> torch.Tensor:
         """Eq. 3: mean over the pairs of (f - Q(o, a))^2 (of each used head with
-        ``critic_fit="heads"``). ``heads``: the online heads of rows that hold ``init``'s
-        observations from row ``offset`` on (computed here when not given)."""
+        ``critic_fit="heads"``), each times its ``pair_weight`` when given. ``heads``: the
+        online heads of rows that hold ``init``'s observations from row ``offset`` on
+        (computed here when not given)."""
         if bool(torch.isnan(init.f).any()):
             raise ValueError("D_init has NaN values (keep only the answered pairs)")
         if heads is None:
             heads = self.online(init.obs_tokens, init.obs_lengths)
         head_q, mask = head_values(heads, init.obs_index + offset, init.actions, self.arity)
-        return losses.vis_loss(head_q, mask, init.f, self.config.critic_fit).mean()  # Eq. 3
+        return losses.vis_loss(head_q, mask, init.f, self.config.critic_fit,  # Eq. 3
+                               pair_weight).mean()
 
     def reset_optimizer(self) -> None:
         """A fresh Adam (moments and step count at zero), the parameters kept."""
@@ -212,7 +248,16 @@ class TDQNLearner:
         self.target.load_state_dict(self.online.state_dict())
         self._target_cache.clear()
 
-    def _step(self, loss: torch.Tensor) -> torch.Tensor:
+    def _td_learning_rate(self) -> float:
+        """lr, rising linearly over the first ``lr_warmup_updates`` TD updates."""
+        warmup = self.config.lr_warmup_updates
+        if warmup <= 0:
+            return self.config.lr
+        return self.config.lr * min(1.0, (self.n_updates + 1) / warmup)
+
+    def _step(self, loss: torch.Tensor, lr: float | None = None) -> torch.Tensor:
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.config.lr if lr is None else lr
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(
@@ -249,6 +294,7 @@ class TDQNLearner:
             "config": self.config.to_dict(),
             "online": self.online.state_dict(),
             "target": self.target.state_dict(),
+            "averaged": None if self.averaged is None else self.averaged.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "n_updates": self.n_updates,
             "n_pretrain_steps": self.n_pretrain_steps,
@@ -261,6 +307,8 @@ class TDQNLearner:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.online.load_state_dict(state["online"])
         self.target.load_state_dict(state["target"])
+        if self.averaged is not None:  # a state without one: VIS shared by a run without it
+            self.averaged.load_state_dict(state.get("averaged") or state["online"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.n_updates = int(state["n_updates"])
         self.n_pretrain_steps = int(state["n_pretrain_steps"])

@@ -90,29 +90,34 @@ def critic_error(head_q: torch.Tensor, mask: torch.Tensor, f: torch.Tensor, fit:
 
 
 def vas_loss(
-    head_q: torch.Tensor, mask: torch.Tensor, f: torch.Tensor, fit: str = "action"
+    head_q: torch.Tensor, mask: torch.Tensor, f: torch.Tensor, fit: str = "action",
+    pair_weight: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """(f - Q)^2 / 2 where f is known, exactly 0 (value and gradient) where f is NaN.
+    """(f - Q)^2 / 2 where f is known, exactly 0 (value and gradient) where f is NaN; times
+    ``pair_weight`` (the critic's weight on each pair, ``vias.methods.evidence``) when given.
 
     Returns the per-transition term [B] and the bool mask of known f [B].
     """
     known = ~torch.isnan(f)
     f_safe = torch.where(known, f, torch.zeros((), dtype=f.dtype))  # NaN must not reach autograd
     term = 0.5 * critic_error(head_q, mask, f_safe, fit)
+    if pair_weight is not None:
+        term = pair_weight * term
     return torch.where(known, term, torch.zeros((), dtype=term.dtype)), known
 
 
 def vas_loss_admissible(
     adm_q: torch.Tensor, adm_mask: torch.Tensor, adm_f: torch.Tensor, adm_row: torch.Tensor,
-    n_rows: int, fit: str = "action",
+    n_rows: int, fit: str = "action", pair_weight: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The VAS term over every admissible action of o that the query answered: per transition,
-    the mean of (f - Q(o, a'))^2 / 2 over its a' with a known f; 0 where none is known.
+    the mean of w (f - Q(o, a'))^2 / 2 over its a' with a known f (w = 1 without
+    ``pair_weight``); 0 where none is known.
 
     adm_q, adm_mask: head values of the admissible actions [K, 3]; adm_f [K]; adm_row [K]
     their transition. Returns the term [n_rows] and the bool mask of rows with a known f.
     """
-    term, known = vas_loss(adm_q, adm_mask, adm_f, fit)
+    term, known = vas_loss(adm_q, adm_mask, adm_f, fit, pair_weight)
     total = term.new_zeros(n_rows).index_add(0, adm_row, term)
     count = torch.zeros(n_rows, dtype=term.dtype, device=term.device).index_add(
         0, adm_row, known.to(term.dtype))
@@ -138,10 +143,14 @@ def vas_weights(
 
 
 def vis_loss(
-    head_q: torch.Tensor, mask: torch.Tensor, f: torch.Tensor, fit: str = "action"
+    head_q: torch.Tensor, mask: torch.Tensor, f: torch.Tensor, fit: str = "action",
+    pair_weight: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """Eq. 3: (f - Q(o, a))^2 for every pre-training pair; gradients reach every used head. [B]"""
-    return critic_error(head_q, mask, f, fit)
+    """Eq. 3: (f - Q(o, a))^2 for every pre-training pair; gradients reach every used head. [B]
+    Times ``pair_weight`` when given (Eq. 3 kept during training, faded where the agent has
+    its own evidence)."""
+    error = critic_error(head_q, mask, f, fit)
+    return error if pair_weight is None else pair_weight * error
 
 
 def validity_loss(

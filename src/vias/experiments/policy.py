@@ -246,7 +246,8 @@ class LoadedPolicy:
                admissible_ids: np.ndarray) -> Decision:
         tokens = self.tokenizer.encode(observation)
         with self._lock:
-            values = np.asarray(self.learner.q_values([tokens], [admissible_ids])[0], dtype=float)
+            values = np.asarray(self.learner.policy_q_values([tokens], [admissible_ids])[0],
+                                dtype=float)
         order = [int(k) for k in np.argsort(-values, kind="stable")]
         best = order[0]
         ids = tuple(int(x) for x in admissible_ids[best])

@@ -28,11 +28,12 @@ import numpy as np
 from tqdm import tqdm
 
 from vias.agent import Tokenizer, Transition, make_policy, make_replay, torch_setup
+from vias.agent.learner import CriticPairWeights
 from vias.agent.policy import linear_schedule
 from vias.agent.replay.init_buffer import InitBuffer
 from vias.agent.tokenizer import FILLER_WORDS
 from vias.critics.base import rating_from_values
-from vias.methods import get_method
+from vias.methods import evidence, get_method
 from vias.methods.rs import shaped_reward
 from vias.methods.vas import query_interval
 from vias.methods.vis import (
@@ -95,6 +96,7 @@ class Trainer:
         self.vis_rng = np.random.default_rng([config.seed, 2])
         self.init_rng = np.random.default_rng([config.seed, 3])
         self.init_buffer: InitBuffer | None = None  # D_init, once VIS has collected it
+        self.visits = evidence.VisitCounts()  # n(o, a) of the agent's own steps
         self.timer = PhaseTimer()  # CPU seconds per phase, saved in checkpoints and results
         critic = critic if critic is not None else self._make_critic()
         self.critic = None if critic is None else TimedCritic(critic, self.timer)
@@ -254,6 +256,8 @@ class Trainer:
                 f_admissible=() if f_admissible is None else f_admissible,
             )
         )
+        if self.config.agent.critic_decay == "visits":
+            self.visits.add(tokens, admissible[chosen])
         self.episode_step += 1
         if terminated or truncated:
             self.episodes += 1
@@ -277,9 +281,18 @@ class Trainer:
         agent = self.config.agent
         batch = self.replay.sample(agent.batch_size, self.replay_rng)
         init, trust = None, self._critic_trust()
+        if agent.critic_decay == "schedule":
+            trust *= 0.5 ** (self.step / agent.critic_half_life)
         if self.init_buffer is not None and agent.init_weight * trust > 0:
             init = self.init_buffer.sample(agent.init_batch, self.init_rng)
-        stats = self.learner.update(batch, init, trust)
+        pairs = None
+        if agent.critic_decay == "visits" and self.critic is not None:
+            admissible, taken = evidence.batch_critic_weights(self.visits, batch,
+                                                              agent.prior_visits)
+            pairs = CriticPairWeights(admissible, taken, None if init is None else
+                                      evidence.init_critic_weights(self.visits, init,
+                                                                   agent.prior_visits))
+        stats = self.learner.update(batch, init, trust, pairs)
         self.replay.update_priorities(batch.indices, stats.pop("td_errors"))
         self.train_stats.append(stats)
 
@@ -313,7 +326,8 @@ class Trainer:
         self.init_buffer = InitBuffer()
         self.init_buffer.load_state_dict(saved["init_buffer"])
         self.vis_rng.bit_generator.state = saved["vis_rng"]
-        self.vis_summary = saved["vis_summary"]
+        self.vis_summary = dict(saved["vis_summary"])
+        self.vis_summary["critic_trust"] = self._critic_trust()  # this run's trust settings
         for name, value in (saved["critic_stats"] or {}).items():  # the queries VIS made
             if isinstance(value, int | float) and name != "ms_per_query":
                 self.critic_stats_before[name] = self.critic_stats_before.get(name, 0) + value
@@ -397,7 +411,7 @@ class Trainer:
                                                                             strict=True)])
             return [int(np.argmax(np.nan_to_num(v, nan=-1.0))) for v in values]
         tokens = [self.tokenizer.encode(o) for o in observations]
-        q = self.learner.q_values(tokens, [info["admissible_ids"] for info in infos])
+        q = self.learner.policy_q_values(tokens, [info["admissible_ids"] for info in infos])
         return [self.greedy.select(values) for values in q]
 
     def _evaluate(self) -> None:
@@ -472,6 +486,7 @@ class Trainer:
             "replay": self.replay.state_dict(),
             "policy": self.policy.state_dict(),
             "init_buffer": None if self.init_buffer is None else self.init_buffer.state_dict(),
+            "visits": self.visits.state_dict(),
             "rng": ckpt.capture_rng(self._generators()),
             "env": self.env.snapshot(),
             "episode_step": self.episode_step,
@@ -496,6 +511,8 @@ class Trainer:
         if saved["init_buffer"] is not None:
             self.init_buffer = InitBuffer()
             self.init_buffer.load_state_dict(saved["init_buffer"])
+        if saved.get("visits") is not None:
+            self.visits.load_state_dict(saved["visits"])
         ckpt.restore_rng(saved["rng"], self._generators())
         self.observation, self.info = self.env.restore(saved["env"])
         self.episode_step = saved["episode_step"]

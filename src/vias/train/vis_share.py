@@ -21,10 +21,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from vias.agent.config import training_only_fields
 from vias.train import checkpoint as ckpt
 from vias.train.config import RunConfig
 
-FORMAT = 1
+FORMAT = 2  # 2: the training-only agent fields left out of the key
 WAIT_SECONDS = 2.0
 MAX_WAIT_SECONDS = 3600.0
 SHAPING_FIELDS = ("vis_observations", "vis_epsilon", "vis_episode_steps", "vis_updates",
@@ -33,7 +34,8 @@ SHAPING_FIELDS = ("vis_observations", "vis_epsilon", "vis_episode_steps", "vis_u
 
 
 def vis_key(config: RunConfig) -> str:
-    """A hash of what the outcome of VIS depends on (not the method, nor the training)."""
+    """A hash of what the outcome of VIS depends on (not the method, nor the agent's
+    training-only fields: runs that differ only in how they train share one VIS)."""
     shaping = config.shaping
     demos = Path(shaping.demos).read_bytes() if shaping.demos else b""
     payload = {
@@ -45,7 +47,8 @@ def vis_key(config: RunConfig) -> str:
         "protocol": config.protocol,
         "home_seed": config.home_seed,
         "max_episode_steps": config.max_episode_steps,
-        "agent": config.agent.to_dict(),
+        "agent": {name: value for name, value in config.agent.to_dict().items()
+                  if name not in training_only_fields()},
         "shaping": {name: getattr(shaping, name) for name in SHAPING_FIELDS},
         "demos_sha256": hashlib.sha256(demos).hexdigest(),
     }
