@@ -15,7 +15,8 @@ examples:
   vias sweep --config my-sweep.yaml --out runs/ --backend ray --address auto
 
 Run folders: OUT/[NAME/][VARIANT/]TASK/METHOD/CRITIC/seedN (CRITIC 'none' for TDQN).
-A rerun skips finished runs and resumes interrupted ones. The resolved grid goes to
+A rerun skips finished runs and resumes interrupted ones; runs that another process is
+training (a second sweep, a `vias train`) are skipped as running elsewhere. The resolved grid goes to
 OUT/[NAME/]sweep.json, one line per finished or failed run to sweep-log.jsonl.
 """
 
@@ -179,14 +180,17 @@ def run_command(args) -> int:
 def _dry_run(spec, runs, root) -> int:
     from vias.train.folder import RunFolder
 
-    counts = {"finished": 0, "resume": 0, "new": 0}
+    counts = {"finished": 0, "elsewhere": 0, "resume": 0, "new": 0}
     for run in runs:
         folder = RunFolder(root / run.path)
-        state = ("finished" if folder.finished else
+        holder = None if folder.finished else folder.holder()
+        state = ("finished" if folder.finished else "elsewhere" if holder else
                  "resume" if folder.has_checkpoint else "new")
         counts[state] += 1
-        print(f"{state:<9} {run.path}")
-    print(f"{len(runs)} run(s) under {root}: {counts['finished']} finished, {counts['resume']} "
-          f"to resume, {counts['new']} to start")
+        note = f"  (running elsewhere, pid {holder[0]})" if holder else ""
+        print(f"{state:<9} {run.path}{note}")
+    elsewhere = f"{counts['elsewhere']} running elsewhere, " if counts["elsewhere"] else ""
+    print(f"{len(runs)} run(s) under {root}: {counts['finished']} finished, {elsewhere}"
+          f"{counts['resume']} to resume, {counts['new']} to start")
     print(spec.command(root if not spec.name else root.parent))
     return 0

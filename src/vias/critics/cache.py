@@ -11,7 +11,9 @@ the critic call that produced it.
 Concurrency: every process (and every thread) uses its own connection, with a
 busy timeout, short transactions (one ``INSERT OR IGNORE`` batch each) and a
 retry with backoff on ``database is locked``. Rows are immutable once
-written, so readers never see a half-written answer.
+written, so readers never see a half-written answer. A batch that meets a full disk is
+rolled back whole (the rows stored before stay) and raises ``OSError(ENOSPC)`` naming the
+cache file.
 
 :class:`CachedCritic` wraps any critic: hits are answered from the database
 without calling the critic; misses are sent to the critic in one batch and
@@ -35,6 +37,7 @@ Default location: ``$VIAS_CACHE_DIR/critic-cache.sqlite``, else
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import math
@@ -89,6 +92,7 @@ _SCHEMA = (
 )
 _COLUMNS = ("key", "critic", "model", "prompt_version", "kind", "answer", "latency", "created")
 _DAMAGE = ("SQLITE_CORRUPT", "SQLITE_NOTADB")  # sqlite3 error names that mean a damaged file
+_FULL = "SQLITE_FULL"  # a full disk (SQLite's unix layer turns ENOSPC into it)
 _CHUNK = 500  # keys per SELECT (SQLite's variable limit is >= 999)
 
 
@@ -211,15 +215,19 @@ class CriticCache:
                 time.sleep(delay * (1.0 + random.random()))
                 delay = min(delay * 2, 1.0)
             except sqlite3.DatabaseError as error:
-                if getattr(error, "sqlite_errorname", None) not in _DAMAGE:
+                if getattr(error, "sqlite_errorname", None) not in (*_DAMAGE, _FULL):
                     raise
                 raise self._error(error) from None
         raise AssertionError("unreachable")
 
-    def _error(self, error: sqlite3.DatabaseError) -> CriticError:
-        """The error to raise for a failed SQLite call: damage, or something else."""
-        if getattr(error, "sqlite_errorname", None) in _DAMAGE:
+    def _error(self, error: sqlite3.DatabaseError) -> Exception:
+        """The error to raise for a failed SQLite call: damage, a full disk (the OSError
+        that every other full write raises, naming the cache), or something else."""
+        name = getattr(error, "sqlite_errorname", None)
+        if name in _DAMAGE:
             return CacheDamaged(self.path, str(error))
+        if name == _FULL:
+            return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.path))
         return CriticError(f"critic cache {self.path}: {error}")
 
     def _probe(self) -> None:
@@ -260,7 +268,8 @@ class CriticCache:
                     (str(SCHEMA_VERSION),),
                 )
         except BaseException:
-            conn.execute("ROLLBACK")
+            if conn.in_transaction:  # SQLite may have rolled back already (a full disk)
+                conn.execute("ROLLBACK")
             raise
         conn.execute("COMMIT")
         if problem not in (None, "new"):
@@ -354,7 +363,8 @@ class CriticCache:
                     params,
                 )
             except BaseException:
-                conn.execute("ROLLBACK")
+                if conn.in_transaction:  # SQLite may have rolled back already (a full disk)
+                    conn.execute("ROLLBACK")
                 raise
             conn.execute("COMMIT")
 

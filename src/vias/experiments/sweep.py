@@ -6,7 +6,10 @@
 Each run is ``vias.train.loop.train`` into its own folder (see ``vias.experiments.grid``),
 so a rerun skips finished runs (``result.json``), resumes interrupted ones from their
 checkpoint and starts the rest. A failing run is reported with its error and does not
-stop the others. The sweep's root gets:
+stop the others. A run that another process is training (its folder's lock is held: a
+second sweep over the same folder, a `vias train`, a retried job) is skipped and reported
+as running elsewhere, so two sweeps over one folder share its runs, each trained once. The
+sweep's root gets:
 
 - ``sweep.json``: the resolved grid, the command that runs it, the expected run folders
   (every sweep run into that root is kept, so the report knows what is missing);
@@ -71,14 +74,25 @@ def init_local_worker(sweep_pid: int) -> None:
 
 
 def execute_run(config: dict[str, Any], folder: str) -> dict[str, Any]:
-    """Train (or resume) one run into ``folder``; never raises: the outcome is a dict."""
+    """Train (or resume) one run into ``folder``; never raises: the outcome is a dict
+    (status ``done``, ``failed``, ``elsewhere`` when another process holds the folder, or
+    ``finished`` when another process finished it since the sweep looked)."""
     started = time.perf_counter()
     try:
         init_worker()
         from vias.train.config import RunConfig
+        from vias.train.folder import RunBusy, RunFolder
         from vias.train.loop import train
 
-        result = train(RunConfig.from_dict(config), folder, quiet=True)
+        run_folder = RunFolder(folder)
+        try:
+            with run_folder.hold():  # train holds it too; finished is read under the lock
+                if run_folder.finished:
+                    return {"status": "finished", "seconds": time.perf_counter() - started}
+                result = train(RunConfig.from_dict(config), folder, quiet=True)
+        except RunBusy as busy:
+            return {"status": "elsewhere", "pid": busy.pid, "error": str(busy),
+                    "seconds": time.perf_counter() - started}
         final = result.metrics[-1] if result.metrics else {}
         return {
             "status": "done",
@@ -112,18 +126,20 @@ class SweepStatus:
     failed: int = 0
     running: int = 0
     pending: int = 0
+    elsewhere: int = 0
     eta_seconds: float | None = None
 
     def line(self) -> str:
         eta = "?" if self.eta_seconds is None else format_duration(self.eta_seconds)
         finished = self.skipped + self.done
+        elsewhere = f"{self.elsewhere} running elsewhere, " if self.elsewhere else ""
         return (f"{finished}/{self.total} done ({self.skipped} skipped), {self.running} running, "
-                f"{self.failed} failed, ETA {eta}")
+                f"{elsewhere}{self.failed} failed, ETA {eta}")
 
 
 @dataclass
 class SweepEvent:
-    kind: str  # "skip", "start", "done", "fail", "retry"
+    kind: str  # "skip", "start", "done", "fail", "retry", "elsewhere"
     run: RunSpec
     status: SweepStatus
     outcome: dict[str, Any] = field(default_factory=dict)
@@ -141,6 +157,11 @@ class SweepEvent:
             what, detail = "crashed", f"{outcome.get('error', '')}; trying again"
         elif self.kind == "skip":
             what, detail = "finished", "skipped"
+        elif self.kind == "elsewhere":
+            pid = outcome.get("pid")
+            what = "elsewhere"
+            detail = "running elsewhere" + (f" (pid {pid})" if pid is not None else "")
+            detail += ", skipped"
         else:
             what, detail = "start", "resuming" if outcome.get("resume") else ""
         detail = f"  {detail}" if detail else ""
@@ -163,17 +184,21 @@ class SweepSummary:
     skipped: list[str] = field(default_factory=list)
     done: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)  # run path -> error
+    elsewhere: dict[str, int | None] = field(default_factory=dict)  # run path -> holder pid
     outcomes: dict[str, dict[str, Any]] = field(default_factory=dict)
     seconds: float = 0.0
 
     @property
     def ok(self) -> bool:
+        """Nothing failed (runs that another process trains are not this sweep's failures)."""
         return not self.failed
 
     def line(self) -> str:
+        elsewhere = (f"{len(self.elsewhere)} running elsewhere (skipped), "
+                     if self.elsewhere else "")
         return (f"sweep {self.root}: {len(self.done)} run(s) done now, {len(self.skipped)} "
-                f"already finished, {len(self.failed)} failed, of {self.total}, in "
-                f"{format_duration(self.seconds)}")
+                f"already finished, {elsewhere}{len(self.failed)} failed, of {self.total}, "
+                f"in {format_duration(self.seconds)}")
 
 
 Progress = Callable[[SweepEvent], None]
@@ -249,12 +274,23 @@ class _Scheduler:
                 self.fail(run, {"status": "failed", "error": f"{type(error).__name__}: {error}"})
                 continue
             if folder.finished:
-                self.summary.skipped.append(run.path)
-                self.status.skipped += 1
-                self.emit("skip", run, {})
+                self.skip(run)
+            elif (holder := folder.holder()) is not None:
+                self.elsewhere(run, {"status": "elsewhere", "pid": holder[0]})
             else:
                 self.queue.append(run)
         self.status.pending = len(self.queue)
+
+    def skip(self, run: RunSpec) -> None:
+        self.summary.skipped.append(run.path)
+        self.status.skipped += 1
+        self.emit("skip", run, {})
+
+    def elsewhere(self, run: RunSpec, outcome: dict[str, Any]) -> None:
+        """Another process trains ``run``: leave it to that process."""
+        self.summary.elsewhere[run.path] = outcome.get("pid")
+        self.status.elsewhere += 1
+        self.emit("elsewhere", run, outcome)
 
     # -- events -------------------------------------------------------------------------
     def start(self, run: RunSpec) -> None:
@@ -267,7 +303,11 @@ class _Scheduler:
 
     def finish(self, run: RunSpec, outcome: dict[str, Any]) -> None:
         self.status.running -= 1
-        if outcome.get("status") == "done":
+        if outcome.get("status") == "elsewhere":
+            self.elsewhere(run, outcome)
+        elif outcome.get("status") == "finished":  # by another process, since the triage
+            self.skip(run)
+        elif outcome.get("status") == "done":
             self.summary.done.append(run.path)
             self.summary.outcomes[run.path] = outcome
             self.status.done += 1

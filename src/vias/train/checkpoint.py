@@ -4,6 +4,10 @@ A rename within one folder is atomic, so a run killed while saving leaves the pr
 checkpoint intact; ``latest`` always names a complete file. :func:`save_rotating` also
 keeps the checkpoint before it (``checkpoint.prev.pt`` beside ``checkpoint.pt``), so that a
 latest file damaged afterwards (a full disk, a bad copy) costs one checkpoint, not the run.
+
+Every write goes to a temporary file beside its target, is synced, and only then renamed
+over it: a write that fails (``OSError``, a full disk above all) removes its temporary
+file and leaves the target as it was, and the error names the target.
 """
 
 from __future__ import annotations
@@ -11,8 +15,9 @@ from __future__ import annotations
 import contextlib
 import os
 import random
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 import torch
@@ -27,7 +32,7 @@ class CheckpointError(ValueError):
 
 
 def save_atomic(payload: dict[str, Any], path: Path) -> None:
-    os.replace(_write_temporary(payload, path), path)
+    _replace(_write_temporary(payload, path), path)
 
 
 def save_rotating(payload: dict[str, Any], latest: Path, previous: Path, *,
@@ -38,17 +43,48 @@ def save_rotating(payload: dict[str, Any], latest: Path, previous: Path, *,
     a crash between the two renames leaves ``previous`` and the new temporary file."""
     temporary = _write_temporary(payload, latest)
     if keep_latest and latest.is_file():
-        os.replace(latest, previous)
-    os.replace(temporary, latest)
+        try:
+            os.replace(latest, previous)
+        except BaseException:
+            temporary.unlink(missing_ok=True)
+            raise
+    _replace(temporary, latest)
     _sync_folder(latest.parent)
 
 
+def _replace(temporary: Path, path: Path) -> None:
+    try:
+        os.replace(temporary, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            temporary.unlink()
+        raise
+
+
 def _write_temporary(payload: dict[str, Any], path: Path) -> Path:
+    return _write_synced(path, "wb", lambda handle: torch.save(payload, handle))
+
+
+def _write_synced(path: Path, mode: str, write: Callable[[IO], object]) -> Path:
+    """``write`` into a temporary file beside ``path``, synced to disk; its path. On an
+    OSError the temporary file is removed (a full disk gets its space back) and the error
+    names ``path``, the file that could not be written."""
     temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(temporary, "wb") as handle:
-        torch.save(payload, handle)
-        handle.flush()
-        os.fsync(handle.fileno())
+    try:
+        with open(temporary, mode, encoding=None if "b" in mode else "utf-8") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+    except OSError as error:
+        with contextlib.suppress(OSError):
+            temporary.unlink()
+        if error.filename is None or Path(error.filename) == temporary:
+            raise OSError(error.errno, error.strerror or str(error), str(path)) from None
+        raise
+    except BaseException:
+        with contextlib.suppress(OSError):
+            temporary.unlink()
+        raise
     return temporary
 
 
@@ -87,9 +123,8 @@ def _first_sentence(error: BaseException) -> str:
 
 
 def write_text_atomic(path: Path, text: str) -> None:
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    temporary.write_text(text, encoding="utf-8")
-    os.replace(temporary, path)
+    """``path`` holds ``text``, or (on any error) what it held before."""
+    _replace(_write_synced(path, "w", lambda handle: handle.write(text)), path)
 
 
 def capture_rng(generators: dict[str, np.random.Generator]) -> dict[str, Any]:

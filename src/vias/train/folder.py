@@ -5,17 +5,32 @@ result.json.
 rerun into the same folder a no-op. ``checkpoint.pt`` is the latest checkpoint and
 ``checkpoint.prev.pt`` the one before: when the latest cannot be read, a run resumes from
 the previous one (with a warning), so a damaged file costs one checkpoint's steps.
+
+One writer per folder: a run holds an OS lock (``flock``) on ``run.lock`` while it trains
+(:meth:`RunFolder.hold`), with its pid written in the file. The kernel drops the lock when
+the process ends, however it ends, so a killed run leaves no stale lock; a second process
+gets :class:`RunBusy`, naming the folder and the holder's pid.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
+import os
+import socket
 import sys
-from collections.abc import Callable
+import threading
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
+
+try:
+    import fcntl
+except ImportError:  # Windows: no flock, so no lock (a run folder has one writer by trust)
+    fcntl = None  # type: ignore[assignment]
 
 from vias.train import checkpoint as ckpt
 from vias.train.checkpoint import CHECKPOINT_NAME, PREVIOUS_NAME, write_text_atomic
@@ -48,8 +63,33 @@ METRIC_COLUMNS = (
 NONDETERMINISTIC_COLUMNS = ("wall_time", "cpu_seconds", "critic_hits")
 
 
+LOCK_NAME = "run.lock"
+LOCK_WAIT_SECONDS = 0.5  # a lock held this briefly is a probe (``holder``), not a run
+
+
 class RunFolderError(ValueError):
     """A run folder that cannot be used for this config."""
+
+
+class RunBusy(RunFolderError):
+    """A run folder that another process is training."""
+
+    def __init__(self, path: Path, pid: int | None, host: str | None):
+        self.path, self.pid, self.host = path, pid, host
+        who = "pid unknown" if pid is None else f"pid {pid}"
+        if host and host != socket.gethostname():
+            who += f" on {host}"
+        super().__init__(
+            f"{path} is being trained by another process ({who}); wait for it to end or "
+            "stop it, then rerun: the run resumes from its last checkpoint"
+        )
+
+
+# The locks this process holds, by resolved folder: holding is re-entrant within a process
+# (a sweep worker holds its folder around ``train``, which holds it too), since a second
+# flock of the same file from the same process would conflict with the first.
+_HELD: dict[str, list] = {}  # folder -> [file descriptor, depth]
+_HELD_GUARD = threading.Lock()
 
 
 class RunFolder:
@@ -61,7 +101,84 @@ class RunFolder:
         self.previous_checkpoint_path = self.path / PREVIOUS_NAME
         self.result_path = self.path / "result.json"
         self.events_path = self.path / "events"
+        self.lock_path = self.path / LOCK_NAME
         self._latest_damaged = False
+
+    @contextlib.contextmanager
+    def hold(self) -> Iterator[None]:
+        """Hold this folder's lock while the block runs (creating the folder);
+        :class:`RunBusy` when another process holds it."""
+        self._check_place()
+        self.path.mkdir(parents=True, exist_ok=True)
+        key = str(self.path.resolve())
+        with _HELD_GUARD:
+            held = _HELD.get(key)
+            if held is not None:
+                held[1] += 1
+            else:
+                _HELD[key] = [self._lock(), 1]
+        try:
+            yield
+        finally:
+            with _HELD_GUARD:
+                held = _HELD[key]
+                held[1] -= 1
+                if held[1] == 0:
+                    del _HELD[key]
+                    _unlock(held[0])
+
+    def holder(self) -> tuple[int | None, str | None] | None:
+        """(pid, host) of the process training this folder, None when nobody is (a probe:
+        the lock is taken and dropped at once)."""
+        if fcntl is None or not self.lock_path.is_file():
+            return None
+        if str(self.path.resolve()) in _HELD:
+            return os.getpid(), socket.gethostname()
+        try:
+            descriptor = os.open(self.lock_path, os.O_RDWR)
+        except OSError:
+            return None
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return _read_holder(descriptor)
+        else:
+            fcntl.flock(descriptor, fcntl.LOCK_UN)
+            return None
+        finally:
+            os.close(descriptor)
+
+    def _lock(self) -> int:
+        """The descriptor of the lock file, locked by this process (waiting out a probe)."""
+        descriptor = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+        if fcntl is None:
+            return descriptor
+        deadline = time.monotonic() + LOCK_WAIT_SECONDS
+        while True:
+            try:
+                fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    pid, host = _read_holder(descriptor)
+                    os.close(descriptor)
+                    raise RunBusy(self.path, pid, host) from None
+                time.sleep(0.05)
+        with contextlib.suppress(OSError):  # a full disk: the lock holds without the pid
+            os.ftruncate(descriptor, 0)
+            os.pwrite(descriptor, f"{os.getpid()} {socket.gethostname()}\n".encode(), 0)
+        return descriptor
+
+    def _check_place(self) -> None:
+        """Refuse a file, or a folder of something else, before anything is written there."""
+        if self.path.exists() and not self.path.is_dir():
+            raise RunFolderError(f"{self.path} exists and is not a folder; use another --out")
+        if (self.path.is_dir() and not self.config_path.is_file()
+                and any(not _ours(p.name) for p in self.path.iterdir())):
+            raise RunFolderError(
+                f"{self.path} is not empty and holds no vias run (no config.json); "
+                "use another --out"
+            )
 
     @property
     def finished(self) -> bool:
@@ -103,8 +220,7 @@ class RunFolder:
 
     def prepare(self, config: RunConfig) -> None:
         """Create the folder, or check that the run it holds has the same config."""
-        if self.path.exists() and not self.path.is_dir():
-            raise RunFolderError(f"{self.path} exists and is not a folder; use another --out")
+        self._check_place()
         if self.config_path.is_file():
             saved = self.saved_config()
             differences = _differences(saved.identity(), config.identity())
@@ -115,11 +231,6 @@ class RunFolder:
                     "use another --out, or delete that folder to start over"
                 )
             return
-        if self.path.is_dir() and any(self.path.iterdir()):
-            raise RunFolderError(
-                f"{self.path} is not empty and holds no vias run (no config.json); "
-                "use another --out"
-            )
         self.path.mkdir(parents=True, exist_ok=True)
         write_text_atomic(self.config_path, config.to_json())
 
@@ -151,6 +262,31 @@ class RunFolder:
 
     def write_json(self, path: Path, data: dict[str, Any]) -> None:
         write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True, default=str))
+
+
+def _ours(name: str) -> bool:
+    """The lock file, or a temporary file of an atomic write (``.NAME.tmp-PID``)."""
+    return name == LOCK_NAME or (name.startswith(".") and ".tmp-" in name)
+
+
+def _unlock(descriptor: int) -> None:
+    with contextlib.suppress(OSError):
+        os.ftruncate(descriptor, 0)  # before the unlock: the next holder writes its own pid
+    if fcntl is not None:
+        fcntl.flock(descriptor, fcntl.LOCK_UN)
+    os.close(descriptor)
+
+
+def _read_holder(descriptor: int) -> tuple[int | None, str | None]:
+    """The pid and host a locked lock file names (the holder writes them just after it
+    takes the lock, so an empty file is read again for a moment)."""
+    for _ in range(10):
+        words = os.pread(descriptor, 200, 0).decode("utf-8", "replace").split()
+        if words:
+            pid = int(words[0]) if words[0].isdigit() else None
+            return pid, words[1] if len(words) > 1 else None
+        time.sleep(0.02)
+    return None, None
 
 
 def _warn(line: str) -> None:

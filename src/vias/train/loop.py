@@ -125,6 +125,10 @@ class Trainer:
 
     # -- the run ---------------------------------------------------------------------------
     def run(self) -> RunResult:
+        with self.folder.hold():  # one writer per run folder: RunBusy when another trains it
+            return self._run()
+
+    def _run(self) -> RunResult:
         folder = self.folder
         folder.prepare(self.config)
         if folder.finished:
