@@ -27,7 +27,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from vias.experiments.analysis import Aggregate, group_runs, load_runs, ratio_to_tdqn
+from vias.experiments.analysis import Aggregate, group_runs, ratio_to_tdqn, scan_runs
 from vias.experiments.grid import SweepSpec, parse_seeds
 from vias.experiments.sweep import run_sweep
 
@@ -88,7 +88,10 @@ def checks(group: Aggregate, figures: dict, ratio: str) -> list[tuple[str, bool]
 
 
 def report(root: Path) -> bool:
-    groups = group_runs(load_runs(root))
+    scan = scan_runs(root)
+    for damaged in scan.damaged:
+        print(f"warning: {damaged.line()}")
+    groups = group_runs(scan.runs)
     ratios = ratio_to_tdqn(groups)
     header = (f"{'task':<13} {'method':<10} {'critic':<12} {'n':>2} {'step 0':>6} "
               f"{'lowest':>6} {'drop':>5} {'final':>11} {'to 0.9':>7} {'/ TDQN':>7}")

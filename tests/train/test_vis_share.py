@@ -6,9 +6,13 @@ import multiprocessing
 import os
 import socket
 
+import pytest
+
+from conftest import tiny_config
+from vias.train import checkpoint as ckpt
 from vias.train.folder import NONDETERMINISTIC_COLUMNS, RunFolder
 from vias.train.loop import train
-from vias.train.vis_share import VisShare, vis_key
+from vias.train.vis_share import SAVED_KEYS, VisShare, vis_key
 
 
 def _metrics(out):
@@ -67,5 +71,45 @@ def test_the_key_follows_what_vis_depends_on_and_a_dead_lock_is_taken_over(tmp_p
     share.lock.write_text(f"{socket.gethostname()} {dead.pid}")
     assert share.acquire() is None  # the lock of a process that is gone is taken over
     assert share.lock.read_text().endswith(str(os.getpid()))
-    share.save({"x": 1})
-    assert share.acquire() == {"x": 1} and not share.lock.exists()
+    payload = dict.fromkeys(SAVED_KEYS, 1)
+    share.save(payload)
+    assert share.acquire() == payload and not share.lock.exists()
+
+
+@pytest.fixture(scope="module")
+def saved_share(tmp_path_factory):
+    """A VIS share saved by TDQN+VIS, and the metrics of TDQN+VIAS alone."""
+    root = tmp_path_factory.mktemp("share")
+    train(tiny_config(method="tdqn-vias"), root / "alone", quiet=True)
+    train(tiny_config(method="tdqn-vis", vis_share=str(root / "share")), root / "vis",
+          quiet=True)
+    (saved,) = (root / "share").glob("*.pt")
+    return saved, _metrics(root / "alone")
+
+
+@pytest.mark.parametrize("damage", [
+    lambda path: path.write_bytes(os.urandom(200)),
+    lambda path: path.write_bytes(path.read_bytes()[:300]),  # cut short
+    lambda path: ckpt.save_atomic({"something": "else"}, path),  # not a VIS pre-training
+], ids=["noise", "truncated", "foreign"])
+def test_a_damaged_share_is_moved_aside_and_vis_computed_again(damage, saved_share, tmp_path,
+                                                               capsys):
+    original, alone = saved_share
+    share = tmp_path / "share"
+    share.mkdir()
+    saved = share / original.name
+    saved.write_bytes(original.read_bytes())
+    damage(saved)
+    capsys.readouterr()
+
+    train(tiny_config(method="tdqn-vias", vis_share=str(share)), tmp_path / "shared",
+          quiet=True)
+
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0].startswith(f"warning: the shared VIS pre-training {saved} ")
+    assert lines[0].endswith("computing VIS again")
+    (moved,) = share.glob("*.pt.damaged-*")
+    assert moved.name in lines[0]
+    assert _metrics(tmp_path / "shared") == alone
+    assert VisShare(share, saved.stem).acquire()["vis_summary"]  # saved again, readable

@@ -45,7 +45,15 @@ def run(args) -> int:
             print()
         for section in result.summary["sections"]:
             if section["missing"]:
-                print(f"{section['title']}: {len(section['missing'])} expected run(s) missing "
-                      "or unfinished (listed in the report)")
+                print(f"{section['title']}: {len(section['missing'])} run(s) missing, "
+                      "unfinished or unreadable (listed in the report)")
+    for damaged in result.damaged:  # named even with --quiet: they are not in the figures
+        print(f"cannot read {damaged.path}: {damaged.problem}; left out of the report")
     print(f"report: {result.html} (and {result.markdown.name}, figures, summary.json)")
+    if not result.readable:
+        what = (f"none of the {len(result.damaged)} run folder(s) under {root} can be read "
+                "(listed above)" if result.damaged else
+                f"no run folder (with a config.json) under {root}")
+        raise UsageError(f"{what}; point `vias report` at the --out folder of `vias sweep` "
+                         "or `vias train`")
     return 0

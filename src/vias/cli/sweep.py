@@ -16,8 +16,8 @@ examples:
 
 Run folders: OUT/[NAME/][VARIANT/]TASK/METHOD/CRITIC/seedN (CRITIC 'none' for TDQN).
 A rerun skips finished runs and resumes interrupted ones; runs that another process is
-training (a second sweep, a `vias train`) are skipped as running elsewhere. The resolved grid goes to
-OUT/[NAME/]sweep.json, one line per finished or failed run to sweep-log.jsonl.
+training (a second sweep, a `vias train`) are skipped as running elsewhere. The resolved
+grid goes to OUT/[NAME/]sweep.json, one line per finished or failed run to sweep-log.jsonl.
 """
 
 

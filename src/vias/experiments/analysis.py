@@ -1,7 +1,11 @@
 """Learning curves of run folders, aggregated over seeds: the numbers behind the report.
 
-- ``load_runs(root)``: every run folder under ``root`` (a ``config.json``), with its config,
-  its evaluation rows (``metrics.csv``) and its ``result.json`` when finished.
+- ``scan_runs(root)``: every run folder under ``root`` (a ``config.json``), with its config,
+  its evaluation rows (``metrics.csv``) and its ``result.json`` when finished, and apart
+  from them the folders that cannot be read (:class:`DamagedRun`: a config, metrics or
+  result file that is not what vias writes), each with what is wrong. A damaged run enters
+  no figure and no seed count; whoever reads runs names it. ``load_runs``: the readable
+  runs alone.
 - ``group_runs``: runs of the same task, method, critic and variant; the variant is what
   differs between runs of one method besides task, critic and seed (an ablation's
   ``vas_lambda``), so runs need no naming convention to be grouped.
@@ -13,6 +17,8 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 from collections.abc import Iterable, Sequence
@@ -81,24 +87,39 @@ def _float(value: Any) -> float | None:
     return None if math.isnan(number) else number
 
 
-def read_run(path: Path, root: Path) -> Run | None:
+class RunDamaged(ValueError):
+    """A run folder whose files cannot be read (the message says which and why)."""
+
+
+@dataclass(frozen=True)
+class DamagedRun:
+    path: Path
+    relpath: str
+    problem: str
+
+    def line(self) -> str:
+        return f"{self.relpath}: cannot be read ({self.problem}); left out"
+
+
+def _relpath(path: Path, root: Path) -> str:
+    return path.relative_to(root).as_posix() if path != root else "."
+
+
+def read_run(path: Path, root: Path) -> Run:
+    """The run in ``path``; :class:`RunDamaged` when a file of it cannot be read."""
     folder = RunFolder(path)
-    try:
-        config = RunConfig.from_dict(json.loads(folder.config_path.read_text()))
-    except (OSError, ValueError, TypeError):
-        return None
-    rows = folder.read_metrics()
-    points = [(_float(r.get("step")), _float(r.get("success_rate"))) for r in rows]
-    points = [(s, v) for s, v in points if s is not None and v is not None]
+    config = _read_config(folder.config_path)
+    rows = _read_metrics(folder.metrics_path)
+    points = [(float(r["step"]), float(r["success_rate"])) for r in rows]
     result = None
     if folder.finished:
-        try:
-            result = json.loads(folder.result_path.read_text())
-        except (OSError, ValueError):
-            result = None
+        result = _read_json_object(folder.result_path)
+        if not rows:
+            raise RunDamaged(f"{folder.result_path.name} says it finished, but "
+                             f"{folder.metrics_path.name} holds no evaluation")
     return Run(
         path=path,
-        relpath=path.relative_to(root).as_posix() if path != root else ".",
+        relpath=_relpath(path, root),
         config=config,
         steps=np.array([p[0] for p in points], dtype=float),
         success=np.array([p[1] for p in points], dtype=float),
@@ -106,6 +127,74 @@ def read_run(path: Path, root: Path) -> Run | None:
         finished=folder.finished,
         result=result,
     )
+
+
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise RunDamaged(f"{path.name} is not text") from None
+    except OSError as error:
+        raise RunDamaged(f"{path.name}: {error.strerror or error}") from None
+
+
+def _read_json_object(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(_read_text(path))
+    except json.JSONDecodeError as error:
+        raise RunDamaged(f"{path.name} is not valid JSON ({error.msg} at line "
+                         f"{error.lineno})") from None
+    if not isinstance(data, dict):
+        raise RunDamaged(f"{path.name} is not a JSON object")
+    return data
+
+
+def _read_config(path: Path) -> RunConfig:
+    data = _read_json_object(path)
+    try:
+        config = RunConfig.from_dict(data)
+    except (ValueError, TypeError, KeyError, AttributeError) as error:
+        raise RunDamaged(f"{path.name} is not a vias run config ({error})") from None
+    # what a report reads of it (not validate(): that checks files of this machine, and a
+    # kept copy of runs is read elsewhere)
+    wrong = [name for name, kind in (("task", str), ("method", str), ("protocol", str),
+                                     ("seed", int), ("steps", int))
+             if not isinstance(getattr(config, name), kind)
+             or isinstance(getattr(config, name), bool)]
+    if wrong:
+        raise RunDamaged(f"{path.name} is not a vias run config ({', '.join(wrong)} of the "
+                         "wrong type)")
+    return config
+
+
+def _read_metrics(path: Path) -> list[dict[str, str]]:
+    """The rows of a metrics.csv (none when the run has not evaluated yet): every row with
+    a step and a success rate, steps rising, rates in 0..1."""
+    if not path.exists():
+        return []
+    text = _read_text(path)
+    if not text.strip():
+        raise RunDamaged(f"{path.name} is empty")
+    try:
+        reader = csv.DictReader(io.StringIO(text, newline=""))
+        fields = reader.fieldnames or []
+        rows = list(reader)
+    except csv.Error as error:
+        raise RunDamaged(f"{path.name} is not CSV ({error})") from None
+    missing = [name for name in ("step", "success_rate") if name not in fields]
+    if missing:
+        raise RunDamaged(f"{path.name} has no {' and no '.join(missing)} column (its header "
+                         "is not the one vias writes)")
+    last = -math.inf
+    for number, row in enumerate(rows, start=2):
+        step, success = _float(row.get("step")), _float(row.get("success_rate"))
+        if None in row or step is None or success is None:
+            raise RunDamaged(f"{path.name} line {number} is not an evaluation row")
+        if not 0.0 <= success <= 1.0 or step <= last:
+            raise RunDamaged(f"{path.name} line {number}: step {row['step']}, success rate "
+                             f"{row['success_rate']} (steps must rise, rates lie in 0..1)")
+        last = step
+    return rows
 
 
 def find_run_folders(root: Path, exclude: Iterable[Path] = ()) -> list[Path]:
@@ -123,11 +212,28 @@ def find_run_folders(root: Path, exclude: Iterable[Path] = ()) -> list[Path]:
     return found
 
 
-def load_runs(root: str | Path, exclude: Iterable[Path] = ()) -> list[Run]:
+@dataclass
+class Scan:
+    runs: list[Run]
+    damaged: list[DamagedRun]
+
+
+def scan_runs(root: str | Path, exclude: Iterable[Path] = ()) -> Scan:
+    """The runs under ``root`` that can be read, and those that cannot."""
     root = Path(root)
-    runs = [run for path in find_run_folders(root, exclude) if (run := read_run(path, root))]
+    runs, damaged = [], []
+    for path in find_run_folders(root, exclude):
+        try:
+            runs.append(read_run(path, root))
+        except RunDamaged as error:
+            damaged.append(DamagedRun(path, _relpath(path, root), str(error)))
     assign_variants(runs)
-    return runs
+    return Scan(runs, damaged)
+
+
+def load_runs(root: str | Path, exclude: Iterable[Path] = ()) -> list[Run]:
+    """The runs under ``root`` that can be read (``scan_runs`` names the others)."""
+    return scan_runs(root, exclude).runs
 
 
 def _flat(data: dict[str, Any]) -> dict[str, Any]:

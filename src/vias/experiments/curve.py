@@ -19,14 +19,15 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+import sys
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from vias.experiments.analysis import Aggregate, group_runs, load_runs
+from vias.experiments.analysis import Aggregate, group_runs, scan_runs
 from vias.home.tasks import TASKS
 
 QUALITY_FILE = "critic-quality.json"
@@ -146,10 +147,14 @@ def _metric(value: float | None) -> float:
 
 def curve_points(root: str | Path, groups: Sequence[Aggregate] | None = None,
                  offline: bool = True) -> tuple[list[CurvePoint], list[str]]:
-    """One point per (task, method of CURVE_METHODS, critic) with a TDQN run on its task."""
+    """One point per (task, method of CURVE_METHODS, critic) with a TDQN run on its task;
+    the notes name what was left out (run folders that cannot be read among them)."""
     root = Path(root)
+    damaged: list[str] = []
     if groups is None:
-        groups = group_runs([r for r in load_runs(root) if r.finished])
+        scan = scan_runs(root)
+        groups = group_runs([r for r in scan.runs if r.finished])
+        damaged = [run.line() for run in scan.damaged]
     tdqn = {g.task: g for g in groups if g.method == "tdqn" and len(g.mean)}
     shaped = [g for g in groups if g.method in CURVE_METHODS and g.critic and len(g.mean)
               and g.task in tdqn]
@@ -160,6 +165,7 @@ def curve_points(root: str | Path, groups: Sequence[Aggregate] | None = None,
                 config.agent.gamma)
 
     qualities, notes = critic_qualities(root, sorted({setting(g) for g in shaped}), offline)
+    notes = damaged + notes
     points = []
     for group in shaped:
         quality = qualities.get(_quality_key(*setting(group)))
@@ -180,13 +186,18 @@ def curve_points(root: str | Path, groups: Sequence[Aggregate] | None = None,
     return points, notes
 
 
+def _warn(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
 def save_curve(points: Sequence[CurvePoint], path: Path) -> None:
     path.write_text(json.dumps([p.as_dict() for p in points], indent=1) + "\n")
 
 
-def load_curve(path: str | Path) -> list[CurvePoint]:
+def load_curve(path: str | Path, warn: Callable[[str], None] | None = None) -> list[CurvePoint]:
     """The points of a curve: a critic-curve.json, a report folder holding one, or a folder
-    of runs (qualities measured from the cache where needed)."""
+    of runs (qualities measured from the cache where needed; ``warn``, default stderr, gets
+    one line per run folder there that cannot be read)."""
     path = Path(path)
     if path.is_dir():
         found = sorted(path.glob(f"*{CURVE_FILE}"))
@@ -204,11 +215,17 @@ def load_curve(path: str | Path) -> list[CurvePoint]:
         except (ValueError, TypeError) as error:
             raise CurveError(f"{path} is not a critic curve ({error})") from None
     if path.is_dir():
-        points, _ = curve_points(path)
+        points, notes = curve_points(path)
+        unreadable = [note for note in notes if note.endswith("; left out")]
         if points:
+            for note in unreadable:
+                (warn or _warn)(f"warning: {path / note}")
             return points
+        also = (f"; {len(unreadable)} run folder(s) there cannot be read: {unreadable[0]}"
+                + (" (and more)" if len(unreadable) > 1 else "") if unreadable else "")
         raise CurveError(f"{path} holds no finished TDQN+VIS/VIAS runs with a TDQN baseline "
-                         f"(run `vias sweep --config critic-quality --out {path}` first)")
+                         f"(run `vias sweep --config critic-quality --out {path}` first)"
+                         f"{also}")
     raise CurveError(f"{path} is neither a folder of runs nor a {CURVE_FILE}")
 
 

@@ -19,7 +19,10 @@ writes into ``report/``:
 
 A sub-folder holding its own ``sweep.json`` (an ablation sweep run with ``name``, e.g.
 ``runs/ablation-beta/``) becomes a section of its own, with figures prefixed by its name.
-Only finished runs enter the figures and tables unless ``include_unfinished``.
+Only finished runs enter the figures and tables unless ``include_unfinished``. A run folder
+that cannot be read (a damaged config, metrics or result file) enters no figure, table or
+seed count: it is listed under the missing runs with what is wrong, and in
+``ReportResult.damaged``.
 """
 
 from __future__ import annotations
@@ -40,12 +43,13 @@ import numpy as np
 from vias.experiments.analysis import (
     THRESHOLDS,
     Aggregate,
+    DamagedRun,
     Run,
     critic_label,
     find_run_folders,
     group_runs,
-    load_runs,
     ratio_to_tdqn,
+    scan_runs,
 )
 from vias.experiments.curve import (
     CURVE_FILE,
@@ -197,9 +201,10 @@ class Section:
     root: Path
     prefix: str  # figure file prefix ("" for the top folder)
     runs: list[Run]  # the runs that enter the figures and tables
-    all_runs: list[Run]
+    all_runs: list[Run]  # every run that can be read
     record: dict[str, Any] | None
     groups: list[Aggregate] = field(default_factory=list)
+    damaged: list[DamagedRun] = field(default_factory=list)  # run folders that cannot be read
 
     @property
     def tasks(self) -> list[str]:
@@ -218,11 +223,12 @@ def find_sections(root: Path, include_unfinished: bool) -> list[Section]:
     sections = []
     for index, section_root in enumerate(roots):
         inner = [p for p in nested if p != section_root and section_root in p.parents]
-        runs = load_runs(section_root, exclude=inner)
+        scan = scan_runs(section_root, exclude=inner)
+        runs = scan.runs
         record = read_sweep_record(section_root)
-        if index and not runs and record is None:
+        if index and not runs and not scan.damaged and record is None:
             continue
-        if index == 0 and not runs and record is None and nested:
+        if index == 0 and not runs and not scan.damaged and record is None and nested:
             continue
         relative = section_root.relative_to(root).as_posix()
         title = "Runs" if index == 0 else f"Sweep {relative}"
@@ -230,7 +236,7 @@ def find_sections(root: Path, include_unfinished: bool) -> list[Section]:
             title = f"Sweep {record['sweeps'][-1]['grid']['name']}"
         used = [r for r in runs if r.finished or (include_unfinished and len(r.steps))]
         section = Section(title, section_root, "" if index == 0 else safe_name(relative) + "-",
-                          used, runs, record)
+                          used, runs, record, damaged=scan.damaged)
         section.groups = group_runs(used)
         sections.append(section)
     return sections
@@ -487,9 +493,11 @@ def critic_usage(section: Section) -> Table:
 
 
 def _missing_states(section: Section) -> dict[str, str]:
-    """Expected runs (sweep.json) that are absent or unfinished: path -> what is known."""
+    """Expected runs (sweep.json) that are absent, unfinished or damaged, and damaged runs
+    the sweeps did not expect: path -> what is known."""
     log = read_log(section.root)
     by_path = {run.relpath: run for run in section.all_runs}
+    damaged = {run.relpath: run.problem for run in section.damaged}
     missing = {}
     for entry in expected_runs(section.root):
         path = entry["path"]
@@ -497,7 +505,9 @@ def _missing_states(section: Section) -> dict[str, str]:
         if run is not None and run.finished:
             continue
         last = log.get(path, {})
-        if last.get("status") == "failed":
+        if path in damaged:
+            state = f"cannot be read: {damaged[path]}"
+        elif last.get("status") == "failed":
             state = f"failed: {last.get('error')}"
         elif run is None:
             state = "not started"
@@ -505,6 +515,8 @@ def _missing_states(section: Section) -> dict[str, str]:
             step = int(run.steps[-1]) if len(run.steps) else 0
             state = f"unfinished (last evaluation at step {step} of {run.config.steps})"
         missing[path] = state
+    for path, problem in damaged.items():
+        missing.setdefault(path, f"cannot be read: {problem}")
     return missing
 
 
@@ -518,6 +530,7 @@ def seed_coverage(section: Section, states: dict[str, str] | None = None
     """
     states = _missing_states(section) if states is None else states
     seed_of = {entry["path"]: int(entry.get("seed", -1)) for entry in expected_runs(section.root)}
+    unexpected = [path for path in states if path not in seed_of]  # damaged, not in sweep.json
     runs_of_seed: dict[int, list[str]] = {}
     for path, seed in seed_of.items():
         runs_of_seed.setdefault(seed, []).append(path)
@@ -526,12 +539,13 @@ def seed_coverage(section: Section, states: dict[str, str] | None = None
     untouched = [seed for seed, paths in sorted(runs_of_seed.items())
                  if all(states.get(path) == "not started" for path in paths)]
     lines = [f"{path}: {state}" for path, state in states.items()
-             if seed_of[path] not in untouched]
+             if path not in unexpected and seed_of[path] not in untouched]
     if untouched:
         count = sum(len(runs_of_seed[seed]) for seed in untouched)
         word = "seed" if len(untouched) == 1 else "seeds"
         lines.append(f"{word} {format_seeds(untouched)}: not started "
                      f"(none of their {count} run(s))")
+    lines += [f"{path}: {states[path]}" for path in unexpected]
     return lines, complete
 
 
@@ -556,6 +570,8 @@ class ReportResult:
     figures: list[FigureRef]
     summary: dict[str, Any]
     efficiency: list[Table]
+    damaged: list[DamagedRun] = field(default_factory=list)  # every section's
+    readable: int = 0  # run folders that could be read (finished or not)
 
     def efficiency_text(self) -> str:
         return "\n\n".join(text_table(t) for t in self.efficiency)
@@ -677,11 +693,14 @@ def write_report(
     for section in sections:
         finished = sum(r.finished for r in section.all_runs)
         blocks.append(("h2", section.title))
+        damaged_text = (f"; {len(section.damaged)} cannot be read (left out, listed under "
+                        "Missing runs)" if section.damaged else "")
         blocks.append(("p", f"Folder {section.root}: {len(section.all_runs)} run folder(s), "
                             f"{finished} finished; {len(section.runs)} in the figures and "
-                            "tables."))
+                            f"tables{damaged_text}."))
         if not section.all_runs:
-            blocks.append(("p", "No runs found."))
+            blocks.append(("p", "No runs found." if not section.damaged else
+                                "No run here can be read."))
         if section.groups:
             stem = out / f"{section.prefix}{'ablation' if section.is_ablation else 'figure2'}"
             critics = sorted({g.critic for g in section.groups if g.critic})
@@ -727,6 +746,8 @@ def write_report(
         blocks.append(("h3", "Missing runs"))
         if section.record is None:
             blocks.append(("p", f"No {SWEEP_FILE} here: the expected runs are unknown."))
+            if missing:
+                blocks.append(("list", missing))
         else:
             expected = expected_runs(section.root)
             lines, complete = seed_coverage(section, states)
@@ -748,6 +769,7 @@ def write_report(
             "groups": [_group_summary(g, ratios[id(g)]) for g in section.groups],
             "table2": {"headers": table.headers, "rows": table.rows} if table else None,
             "missing": missing,
+            "damaged": [{"path": d.relpath, "problem": d.problem} for d in section.damaged],
             "commands": commands,
         })
     blocks.append(("h2", "Reproduce"))
@@ -768,7 +790,9 @@ def write_report(
     html_path.write_text(to_html(blocks, f"vias report: {root}"), encoding="utf-8")
     summary_path = out / "summary.json"
     summary_path.write_text(json.dumps(summary, indent=2, default=str) + "\n", encoding="utf-8")
-    return ReportResult(out, markdown, html_path, summary_path, figures, summary, efficiency)
+    return ReportResult(out, markdown, html_path, summary_path, figures, summary, efficiency,
+                        damaged=[d for section in sections for d in section.damaged],
+                        readable=sum(len(section.all_runs) for section in sections))
 
 
 __all__ = [

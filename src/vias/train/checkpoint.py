@@ -109,13 +109,13 @@ def read(path: Path) -> dict[str, Any]:
     except FileNotFoundError:
         raise CheckpointError(f"{path} is missing") from None
     except Exception as error:  # damaged bytes can fail unpickling in any way
-        raise CheckpointError(f"{path} cannot be read ({_first_sentence(error)})") from None
+        raise CheckpointError(f"{path} cannot be read ({first_sentence(error)})") from None
     if not isinstance(payload, dict) or any(key not in payload for key in REQUIRED_KEYS):
         raise CheckpointError(f"{path} cannot be read (not a vias checkpoint)")
     return payload
 
 
-def _first_sentence(error: BaseException) -> str:
+def first_sentence(error: BaseException) -> str:
     lines = str(error).strip().splitlines()
     if not lines:
         return type(error).__name__

@@ -8,7 +8,9 @@ go on exactly as if they had computed it, so their metrics are the same either w
 
 Files live in one folder (a sweep uses ``<root>/vis-share``), named by a hash of every
 setting that VIS depends on. A run that finds another one computing the same VIS waits for
-it; a lock left by a process that no longer runs is taken over.
+it; a lock left by a process that no longer runs is taken over. A saved file that cannot be
+read (or is not a VIS pre-training) is moved aside to ``NAME.damaged-<timestamp>``, with one
+warning line on stderr, and VIS is computed again.
 """
 
 from __future__ import annotations
@@ -17,7 +19,9 @@ import hashlib
 import json
 import os
 import socket
+import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +29,7 @@ from vias.train import checkpoint as ckpt
 from vias.train.config import RunConfig
 
 FORMAT = 1
+SAVED_KEYS = ("learner", "init_buffer", "vis_rng", "vis_summary", "critic_stats")
 WAIT_SECONDS = 2.0
 MAX_WAIT_SECONDS = 3600.0
 SHAPING_FIELDS = ("vis_observations", "vis_epsilon", "vis_episode_steps", "vis_updates",
@@ -54,10 +59,12 @@ def vis_key(config: RunConfig) -> str:
 
 
 class VisShare:
-    def __init__(self, folder: str | Path, key: str):
+    def __init__(self, folder: str | Path, key: str,
+                 warn: Callable[[str], None] | None = None):
         self.folder = Path(folder)
         self.path = self.folder / f"{key}.pt"
         self.lock = self.folder / f"{key}.lock"
+        self.warn = warn or _warn
 
     def acquire(self) -> dict[str, Any] | None:
         """The saved VIS if there is one (waiting for a run computing it); else None, and
@@ -66,7 +73,11 @@ class VisShare:
         waited = 0.0
         while True:
             if self.path.is_file():
-                return ckpt.load(self.path)
+                saved, _ = self._read()
+                if saved is not None:
+                    return saved
+                # damaged: moved aside below, under the lock, so that a file that another
+                # run has just saved in its place is never the one moved
             try:
                 fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
             except FileExistsError:
@@ -78,10 +89,35 @@ class VisShare:
                 continue
             with os.fdopen(fd, "w") as handle:
                 handle.write(f"{socket.gethostname()} {os.getpid()}")
-            if self.path.is_file():  # saved between our check and our lock
-                self.release()
-                return ckpt.load(self.path)
+            if self.path.is_file():  # saved between our check and our lock, or damaged
+                saved, problem = self._read()
+                if saved is not None:
+                    self.release()
+                    return saved
+                self._move_aside(problem)
             return None
+
+    def _read(self) -> tuple[dict[str, Any] | None, str]:
+        """The saved VIS, or None and what is wrong with the file."""
+        try:
+            saved = ckpt.load(self.path)
+        except FileNotFoundError:
+            return None, "missing"
+        except Exception as error:  # damaged bytes can fail unpickling in any way
+            return None, f"cannot be read ({ckpt.first_sentence(error)})"
+        if not isinstance(saved, dict) or any(key not in saved for key in SAVED_KEYS):
+            return None, "is not a VIS pre-training"
+        return saved, ""
+
+    def _move_aside(self, problem: str) -> None:
+        base = f"{self.path.name}.damaged-{time.strftime('%Y%m%d-%H%M%S')}"
+        target, number = self.path.with_name(base), 1
+        while target.exists():
+            number += 1
+            target = self.path.with_name(f"{base}-{number}")
+        os.replace(self.path, target)
+        self.warn(f"warning: the shared VIS pre-training {self.path} {problem}; moved to "
+                  f"{target.name}, computing VIS again")
 
     def save(self, payload: dict[str, Any]) -> None:
         ckpt.save_atomic(payload, self.path)
@@ -105,3 +141,7 @@ class VisShare:
         except (PermissionError, ValueError):
             return False
         return False
+
+
+def _warn(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
