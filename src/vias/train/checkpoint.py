@@ -55,10 +55,10 @@ def save_rotating(payload: dict[str, Any], latest: Path, previous: Path, *,
 def _replace(temporary: Path, path: Path) -> None:
     try:
         os.replace(temporary, path)
-    except BaseException:
+    except OSError as error:
         with contextlib.suppress(OSError):
             temporary.unlink()
-        raise
+        raise OSError(error.errno, error.strerror or str(error), str(path)) from None
 
 
 def _write_temporary(payload: dict[str, Any], path: Path) -> Path:
