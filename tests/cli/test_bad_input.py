@@ -8,6 +8,7 @@ ROWS: `test_every_subcommand_has_rows` fails until every registered subcommand h
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import shlex
 import socket
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+import torch
 
 from vias.agent.config import AgentConfig
 from vias.cli import build_parser, main
@@ -34,6 +36,7 @@ class Row:
     expect: str  # what the error line must say (the file, option or name at fault)
     env: dict[str, str] = field(default_factory=dict)  # {port}: a port nothing listens on
     block: tuple[str, ...] = ()  # modules made unimportable (a missing optional dependency)
+    fault: str | None = None  # a fault of FAULTS the command meets (a full disk)
 
     @property
     def id(self) -> str:
@@ -159,6 +162,26 @@ ROWS = [
     Row("export", "--checkpoint {damaged_run}", "no checkpoint of"),
     Row("export", "--checkpoint {good_run} --out {missing}/sub/episode.txt", "no such file"),
     Row("export", "--checkpoint {good_run} --out {folder}", "is a folder"),
+    # one writer per run folder: {held_run} is being trained by another process
+    Row("train", "--out {held_run} " + SMALL_TRAIN, "is being trained by another process (pid "),
+    Row("train", "--out {held_run} --resume --quiet", "wait for it to end or stop it"),
+    # damaged run folders: named, never counted; no readable run is an error
+    Row("report", "{damaged_runs}", "none of the 1 run folder(s)"),
+    Row("report", "{folder}", "no run folder (with a config.json)"),
+    Row("critic-eval", "--critic oracle --curve {damaged_runs}", "cannot be read"),
+    # a full disk: one line that says so, whichever write meets it
+    Row("train", "--out {run} " + SMALL_TRAIN, "the disk is full (writing", fault="disk full"),
+    Row("train", "--out {run} " + SMALL_TRAIN, "checkpoint.pt: no space left on the device",
+        fault="disk full at checkpoints"),
+    Row("train", "--out {run} --method tdqn-vas --critic random --critic-cache {new_cache} "
+        "--quiet", "new.sqlite: no space left on the device", fault="critic cache full"),
+    Row("critic-eval", "--critic random --states 1 --cache {new_cache}",
+        "the disk is full (writing", fault="critic cache full"),
+    Row("cache repair", "--cache {garbage}", "the disk is full", fault="critic cache full"),
+    Row("sweep", "--out {run} --tasks setup-table --methods tdqn --seeds 0 --steps 1 --quiet",
+        "sweep.json: no space left on the device", fault="disk full"),
+    Row("export", "--checkpoint {good_run} --out /dev/full", "the disk is full",
+        fault="a device that is full"),
     # reproduce
     Row("reproduce", "--quick --critic crystal-ball --out {run}", "crystal-ball"),
     Row("reproduce", "--quick --workers 0 --out {run}", "--workers"),
@@ -228,6 +251,7 @@ def bad_files(tmp_path, good_run) -> dict[str, str]:
         "damaged_run": tmp_path / "damaged-run",
         "bad_config_run": tmp_path / "bad-config-run",
         "garbage_game": tmp_path / "not-a-game.z8",
+        "new_cache": tmp_path / "new.sqlite",
     }
     files["garbage"].write_text("garbage\n")
     files["garbage_game"].write_bytes(b"garbage, not a Z-machine story file\n" * 4)
@@ -247,14 +271,85 @@ def bad_files(tmp_path, good_run) -> dict[str, str]:
     return {**{k: str(v) for k, v in files.items()}, "good_run": str(good_run)}
 
 
+@pytest.fixture(scope="module")
+def held_run(good_run, tmp_path_factory):
+    """A run folder (of SMALL_TRAIN's config) whose lock another process holds."""
+    folder = tmp_path_factory.mktemp("held") / "run"
+    RunFolder(folder).prepare(RunConfig(method="tdqn", steps=20, eval_episodes=1))
+    hold = ("import sys; from vias.train.folder import RunFolder; "
+            "held = RunFolder(sys.argv[1]).hold(); held.__enter__(); print('held', flush=True); "
+            "sys.stdin.read()")
+    process = subprocess.Popen([sys.executable, "-c", hold, str(folder)], text=True,
+                               stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    assert process.stdout.readline().strip() == "held"
+    yield str(folder)
+    process.kill()
+    process.wait()
+
+
+@pytest.fixture(scope="module")
+def damaged_runs(tmp_path_factory) -> str:
+    """A folder whose one run has a config and garbage for metrics and result."""
+    root = tmp_path_factory.mktemp("damaged-runs")
+    run = RunFolder(root / "setup-table/tdqn/none/seed0")
+    run.prepare(_small_run_config())
+    run.metrics_path.write_text("garbage\n")
+    run.result_path.write_text("garbage\n")
+    return str(root)
+
+
+def _disk_full(monkeypatch) -> None:
+    """Every synced write (config, metrics, checkpoints, sweep records) meets a full disk."""
+    def fsync(descriptor):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "fsync", fsync)
+
+
+def _disk_full_at_checkpoints(monkeypatch) -> None:
+    def save(payload, handle, *args, **kwargs):
+        handle.write(b"half a checkpoint")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(torch, "save", save)
+
+
+def _critic_cache_full(monkeypatch) -> None:
+    """SQLite's own SQLITE_FULL: no page may be added to the cache."""
+    connect = CriticCache._connect
+
+    def full(self):
+        conn = connect(self)
+        pages = conn.execute("PRAGMA page_count").fetchone()[0]
+        conn.execute(f"PRAGMA max_page_count = {max(pages, 1)}")
+        return conn
+
+    monkeypatch.setattr(CriticCache, "_connect", full)
+
+
+FAULTS = {
+    "disk full": _disk_full,
+    "disk full at checkpoints": _disk_full_at_checkpoints,
+    "critic cache full": _critic_cache_full,
+    "a device that is full": lambda monkeypatch: None if Path("/dev/full").exists()
+    else pytest.skip("no /dev/full here"),
+}
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
-@pytest.mark.parametrize("row", ROWS, ids=lambda row: row.id)
-def test_bad_input_ends_in_one_line(row, bad_files, capsys, monkeypatch):
+@pytest.mark.parametrize("row", ROWS, ids=lambda row: f"{row.id} [{row.fault}]" if row.fault
+                         else row.id)
+def test_bad_input_ends_in_one_line(row, bad_files, capsys, monkeypatch, request):
+    for name in ("held_run", "damaged_runs"):  # made only for the rows that use them
+        if "{" + name + "}" in row.args:
+            bad_files = {**bad_files, name: request.getfixturevalue(name)}
+    if row.fault:
+        FAULTS[row.fault](monkeypatch)
     port = _free_port()
     for name, value in row.env.items():
         monkeypatch.setenv(name, value.format(port=port))
