@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import http.client
 import json
+import socket
 import threading
 
 import numpy as np
@@ -20,7 +21,7 @@ from vias.experiments.policy import (
     parse_program,
     replay_program,
 )
-from vias.experiments.serve import make_server
+from vias.experiments.serve import MAX_BODY, make_server
 from vias.home.env import HouseholdEnv
 from vias.home.planner import plan
 from vias.train.loop import train
@@ -184,6 +185,58 @@ def test_wrong_paths_and_methods(server):
     assert status == 405
     # the server still answers after errors
     assert request(server, "GET", "/health")[0] == 200
+
+
+def _raw(server, data: bytes, timeout: float = 10) -> bytes:
+    """Send ``data`` on a fresh connection; what comes back until the server closes it."""
+    with socket.create_connection(server.server_address[:2], timeout=timeout) as sock:
+        sock.sendall(data)
+        sock.shutdown(socket.SHUT_WR)
+        received = b""
+        while chunk := sock.recv(1 << 16):
+            received += chunk
+    return received
+
+
+def test_a_refused_body_is_answered_and_the_close_announced(server, policy):
+    """A keep-alive client is told the connection closes, so its next request opens a new
+    one instead of meeting a closed socket; a body far over the limit still gets its 413."""
+    host, port = server.server_address[:2]
+    connection = http.client.HTTPConnection(host, port, timeout=30)
+    for size in (MAX_BODY + 1, 8 * MAX_BODY):
+        connection.request("POST", "/act", body=b" " * size)
+        response = connection.getresponse()
+        assert response.status == 413 and b"over" in response.read()
+        assert response.getheader("Connection") == "close"
+        connection.close()
+    connection.request("GET", "/health")  # the same client object goes on
+    assert connection.getresponse().status == 200
+
+
+def test_a_client_that_hangs_up_mid_body_costs_an_answer_to_nobody(server, capfd):
+    partial = (b"POST /act HTTP/1.1\r\nHost: x\r\nContent-Length: 500\r\n\r\n"
+               b'{"goal": "put the')
+    for _ in range(20):
+        assert _raw(server, partial) == b""  # no answer: nobody to read it
+    assert request(server, "GET", "/health")[0] == 200
+    assert "Traceback" not in capfd.readouterr().err
+
+
+def test_a_stalled_body_gets_408_and_an_idle_connection_is_closed(policy):
+    httpd = make_server(policy, "127.0.0.1", 0, timeout=0.3)
+    thread = threading.Thread(target=httpd.serve_forever, args=(0.05,), daemon=True)
+    thread.start()
+    try:
+        with socket.create_connection(httpd.server_address[:2], timeout=10) as sock:
+            sock.sendall(b"POST /act HTTP/1.1\r\nHost: x\r\nContent-Length: 500\r\n\r\n{")
+            answer = sock.recv(1 << 16)  # the rest never comes
+            assert answer.startswith(b"HTTP/1.1 408 ") and b"Connection: close" in answer
+        with socket.create_connection(httpd.server_address[:2], timeout=10) as sock:
+            assert sock.recv(10) == b""  # idle: closed after the timeout, not held forever
+    finally:
+        httpd.shutdown()
+        httpd.server_close()
+        thread.join(5)
 
 
 def test_skill_maps(tmp_path):

@@ -22,7 +22,8 @@ def register(subparsers) -> None:
     parser.add_argument("--keep-data", action="store_true",
                         help="also copy the runs' configs, metrics and results (no checkpoints)"
                         " to OUT/data, from which `vias report` can rebuild the report")
-    parser.add_argument("--quiet", action="store_true", help="print the report path only")
+    parser.add_argument("--quiet", action="store_true",
+                        help="print only the report path and the runs that cannot be read")
     parser.set_defaults(func=run)
 
 

@@ -32,7 +32,10 @@ as in training. Answer::
 
 Errors: 400 with ``{"error": message}`` for bad JSON, missing or malformed fields, an
 empty admissible list or action words the policy does not know; 404 for an unknown path;
-405 for a wrong method (with ``Allow``); 411 without a length; 413 for a body over 1 MiB.
+405 for a wrong method (with ``Allow``); 411 without a length; 413 for a body over 1 MiB;
+408 for a body that stops arriving for ``timeout`` seconds (the same limit closes an idle
+connection). An answer after which the server closes the connection says
+``Connection: close``; a client that hangs up mid-request gets no answer and costs nothing.
 """
 
 from __future__ import annotations
@@ -54,7 +57,13 @@ from vias.experiments.policy import (
 )
 
 MAX_BODY = 1 << 20
+DISCARD_LIMIT = 16 * MAX_BODY  # a refused body up to this size is read before the 413
+TIMEOUT_SECONDS = 120.0  # a connection silent this long (idle, or mid-body) is closed
 ROUTES = {"/health": "GET", "/act": "POST"}
+
+
+class _HungUp(Exception):
+    """The client closed its side mid-request: there is nobody to answer."""
 
 
 class RequestError(Exception):
@@ -133,11 +142,12 @@ class PolicyServer(ThreadingHTTPServer):
     daemon_threads = True
 
     def __init__(self, address, policy: LoadedPolicy, skills: SkillMap | None = None,
-                 quiet: bool = True):
+                 quiet: bool = True, timeout: float | None = TIMEOUT_SECONDS):
         self.policy = policy
         self.skills = skills or SkillMap()
         self.quiet = quiet
-        super().__init__(address, _Handler)
+        handler = type("_TimedHandler", (_Handler,), {"timeout": timeout})
+        super().__init__(address, handler)
 
     @property
     def url(self) -> str:
@@ -149,6 +159,9 @@ class _Handler(BaseHTTPRequestHandler):
     server: PolicyServer
     server_version = "vias-serve"
     protocol_version = "HTTP/1.1"
+    # the headers and the body go out in two writes: without TCP_NODELAY the body waits for
+    # the client's delayed ACK of the headers (40 ms a request on Linux)
+    disable_nagle_algorithm = True
 
     def do_GET(self):
         self._route("GET")
@@ -179,18 +192,44 @@ class _Handler(BaseHTTPRequestHandler):
             else:
                 request = self._read_json()
                 self._send(200, answer(self.server.policy, request, self.server.skills))
+        except (_HungUp, ConnectionError):
+            self.close_connection = True
         except RequestError as error:
             headers = {"Allow": ROUTES[path]} if error.status == 405 else {}
-            self._send(error.status, {"error": str(error)}, headers)
+            self._answer_error(error.status, {"error": str(error)}, headers)
         except Exception as error:  # a bug: answer 500 rather than drop the connection
-            self._send(500, {"error": f"internal error: {type(error).__name__}: {error}"})
+            self._answer_error(500, {"error": f"internal error: {type(error).__name__}: "
+                                              f"{error}"})
+
+    def _answer_error(self, status: int, payload: dict[str, Any],
+                      headers: dict[str, str] | None = None) -> None:
+        try:
+            self._send(status, payload, headers)
+        except ConnectionError:  # the client is gone: nothing to tell it
+            self.close_connection = True
 
     def _drain(self) -> None:
         length = self.headers.get("Content-Length")
         if length and length.isdigit() and int(length) <= MAX_BODY:
-            self.rfile.read(int(length))
+            try:
+                self.rfile.read(int(length))
+            except TimeoutError:
+                self.close_connection = True
         elif length:
             self.close_connection = True
+
+    def _discard(self, length: int) -> None:
+        """Read a refused body (up to a bound) before the answer, so that the close that
+        follows is not a reset that could reach the client before the answer does."""
+        left = length if length <= DISCARD_LIMIT else 0
+        try:
+            while left > 0:
+                chunk = self.rfile.read(min(left, 1 << 16))
+                if not chunk:
+                    break
+                left -= len(chunk)
+        except TimeoutError:
+            pass
 
     def _read_json(self) -> Any:
         length = self.headers.get("Content-Length")
@@ -202,8 +241,16 @@ class _Handler(BaseHTTPRequestHandler):
             raise RequestError(400, "bad Content-Length")
         if int(length) > MAX_BODY:
             self.close_connection = True
+            self._discard(int(length))
             raise RequestError(413, f"the body is over {MAX_BODY} bytes")
-        body = self.rfile.read(int(length))
+        try:
+            body = self.rfile.read(int(length))
+        except TimeoutError:
+            self.close_connection = True
+            raise RequestError(408, f"the body stopped arriving for {self.timeout:g} s; "
+                               "send it whole") from None
+        if len(body) < int(length):
+            raise _HungUp
         try:
             return json.loads(body.decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as error:
@@ -214,6 +261,8 @@ class _Handler(BaseHTTPRequestHandler):
         self.send_response(status, HTTPStatus(status).phrase)
         self.send_header("Content-Type", "application/json")
         self.send_header("Content-Length", str(len(body)))
+        if self.close_connection:  # so that a keep-alive client opens a new connection
+            self.send_header("Connection", "close")
         for key, value in (headers or {}).items():
             self.send_header(key, value)
         self.end_headers()
@@ -225,6 +274,7 @@ class _Handler(BaseHTTPRequestHandler):
 
 
 def make_server(policy: LoadedPolicy, host: str = "127.0.0.1", port: int = 8000,
-                skills: SkillMap | None = None, quiet: bool = True) -> PolicyServer:
+                skills: SkillMap | None = None, quiet: bool = True,
+                timeout: float | None = TIMEOUT_SECONDS) -> PolicyServer:
     """A server bound to ``host:port`` (port 0: a free port); call ``serve_forever``."""
-    return PolicyServer((host, port), policy, skills, quiet)
+    return PolicyServer((host, port), policy, skills, quiet, timeout)
