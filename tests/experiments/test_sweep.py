@@ -83,6 +83,10 @@ def test_interrupted_sweep_resumes_and_finished_runs_are_skipped(tmp_path, tiny)
     finally:
         os.killpg(process.pid, signal.SIGKILL)  # the sweep and its worker, mid-run
         process.wait()
+    deadline = time.monotonic() + 60
+    while RunFolder(folder).holder() is not None:  # the worker holds the run until it is gone
+        assert time.monotonic() < deadline, "a killed worker kept its run folder"
+        time.sleep(0.1)
     assert not RunFolder(folder).finished
     assert RunFolder(folder).checkpoint_path.is_file()
 

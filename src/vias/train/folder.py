@@ -64,7 +64,9 @@ NONDETERMINISTIC_COLUMNS = ("wall_time", "cpu_seconds", "critic_hits")
 
 
 LOCK_NAME = "run.lock"
-LOCK_WAIT_SECONDS = 0.5  # a lock held this briefly is a probe (``holder``), not a run
+# A lock held for less than this is a probe (``holder``) or a process that is exiting (a
+# killed worker closes its files a moment after its sweep is gone), not a run.
+LOCK_WAIT_SECONDS = 1.0
 
 
 class RunFolderError(ValueError):
@@ -139,31 +141,22 @@ class RunFolder:
         except OSError:
             return None
         try:
-            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            return _read_holder(descriptor)
-        else:
+            if not _try_lock(descriptor):
+                return _read_holder(descriptor)
             fcntl.flock(descriptor, fcntl.LOCK_UN)
             return None
         finally:
             os.close(descriptor)
 
     def _lock(self) -> int:
-        """The descriptor of the lock file, locked by this process (waiting out a probe)."""
+        """The descriptor of the lock file, locked by this process."""
         descriptor = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
         if fcntl is None:
             return descriptor
-        deadline = time.monotonic() + LOCK_WAIT_SECONDS
-        while True:
-            try:
-                fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if time.monotonic() >= deadline:
-                    pid, host = _read_holder(descriptor)
-                    os.close(descriptor)
-                    raise RunBusy(self.path, pid, host) from None
-                time.sleep(0.05)
+        if not _try_lock(descriptor):
+            pid, host = _read_holder(descriptor)
+            os.close(descriptor)
+            raise RunBusy(self.path, pid, host)
         with contextlib.suppress(OSError):  # a full disk: the lock holds without the pid
             os.ftruncate(descriptor, 0)
             os.pwrite(descriptor, f"{os.getpid()} {socket.gethostname()}\n".encode(), 0)
@@ -267,6 +260,19 @@ class RunFolder:
 def _ours(name: str) -> bool:
     """The lock file, or a temporary file of an atomic write (``.NAME.tmp-PID``)."""
     return name == LOCK_NAME or (name.startswith(".") and ".tmp-" in name)
+
+
+def _try_lock(descriptor: int) -> bool:
+    """Take the lock of ``descriptor``, waiting out a brief holder: whether it was taken."""
+    deadline = time.monotonic() + LOCK_WAIT_SECONDS
+    while True:
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.05)
 
 
 def _unlock(descriptor: int) -> None:
