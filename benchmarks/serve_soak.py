@@ -8,10 +8,10 @@ small run is trained first with `vias train` into a temporary folder) and runs `
 client threads against it for ``--seconds``, each on its own keep-alive connection, each
 paced to ``--rate`` requests a second (0: as fast as the server answers), all together
 stopping at ``--max-requests``. Mixed in with the valid ``POST /act`` requests (observations
-and admissible actions of real Setup Table states): ``GET /health``, bad JSON, a JSON that is
-not an object, missing fields, action words the policy does not know, a wrong method, an
-unknown path, a body over the 1 MiB limit, and a client that hangs up halfway through its
-body. Every ``--bucket`` seconds (a minute by default) it prints the requests served, the
+and admissible actions of real Setup Table states), 15.5% in all: ``GET /health``, bad JSON, a
+JSON that is not an object, missing fields, action words the policy does not know, a wrong
+method, an unknown path, a body over the 1 MiB limit, and a client that hangs up halfway
+through its body (each client begins with one of every kind, then draws them). Every ``--bucket`` seconds (a minute by default) it prints the requests served, the
 answers by status, client-side connection errors, the p50 and p99 latency of the valid
 ``/act`` requests and the server's resident memory (VmRSS of /proc/PID/status, Linux).
 
@@ -218,13 +218,15 @@ def client(index: int, shared: Shared, states: list[dict], rate: float, began: f
     connection = http.client.HTTPConnection(shared.host, shared.port, timeout=30)
     interval = 1.0 / rate if rate > 0 else 0.0
     next_time = time.monotonic()
+    kinds = ["act", *BAD_MIX]
+    first = kinds[index % len(kinds):] + kinds[:index % len(kinds)]  # every kind at least once
     while shared.claim():
         if interval:
             next_time += interval * rng.uniform(0.5, 1.5)
             pause = next_time - time.monotonic()
             if pause > 0:
                 time.sleep(pause)
-        kind = pick_kind(rng)
+        kind = first.pop(0) if first else pick_kind(rng)
         started = time.monotonic()
         if kind == "hang-up":
             try:

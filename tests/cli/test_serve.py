@@ -5,6 +5,7 @@ from __future__ import annotations
 import http.client
 import json
 import socket
+import sys
 import threading
 
 import numpy as np
@@ -298,3 +299,28 @@ def test_cli_errors(tmp_path, run_folder):
     (tmp_path / "skills.json").write_text('{"fly": "x"}')
     assert main(["serve", "--checkpoint", str(run_folder), "--skill-map",
                  str(tmp_path / "skills.json")]) == 2
+
+
+def test_the_soak_benchmark_in_brief(run_folder, tmp_path, monkeypatch):
+    """benchmarks/serve_soak.py for a few seconds: every kind of request it mixes in gets
+    the answer it should, with no 5xx, no connection error and no traceback."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "serve_soak.py"
+    spec = importlib.util.spec_from_file_location("serve_soak", path)
+    soak = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "serve_soak", soak)  # its dataclasses look it up there
+    spec.loader.exec_module(soak)
+    out = tmp_path / "soak.json"
+    soak.main(["--checkpoint", str(run_folder), "--seconds", "4", "--bucket", "2",
+               "--clients", "3", "--rate", "0", "--max-requests", "400", "--states", "30",
+               "--json", str(out)])
+    figures = json.loads(out.read_text())
+    assert figures["requests"] > 20
+    assert figures["unexpected"] == {}
+    assert not [s for s in figures["statuses"] if s.startswith("5") or s == "conn-error"]
+    assert {"200", "400", "413"} <= set(figures["statuses"])
+    goals = {g["goal"].split(" (")[0]: g["met"] for g in figures["goals"]}
+    assert goals["no 5xx and no connection error"]
+    assert goals["the server wrote no traceback"]

@@ -67,6 +67,8 @@ def run(args) -> int:
     print()
     for run_path, error in summary.failed.items():
         print(f"failed: {run_path}: {error}")
+    for damaged in report.damaged:
+        print(f"cannot read {damaged.path}: {damaged.problem}; left out of the report")
     print(f"report: {report.html} ({report.markdown}); total "
           f"{format_duration(time.perf_counter() - started)}")
     return 0 if summary.ok else 1
