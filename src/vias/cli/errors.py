@@ -79,8 +79,8 @@ def _os_message(error: OSError) -> str:
     if isinstance(error, PermissionError):
         return f"{name}: permission denied; choose a path you can write to"
     if error.errno == errno.ENOSPC:
-        where = f"writing {name}" if name else "writing"
-        return (f"the disk is full ({where}: no space left on the device); free some space "
+        where = f"writing {name}: " if name else ""
+        return (f"the disk is full ({where}no space left on the device); free some space "
                 "and rerun the same command (a run resumes from its last checkpoint)")
     return f"{name}: {reason}"
 

@@ -130,8 +130,8 @@ class RunFolder:
                     _unlock(held[0])
 
     def holder(self) -> tuple[int | None, str | None] | None:
-        """(pid, host) of the process training this folder, None when nobody is (a probe:
-        the lock is taken and dropped at once)."""
+        """(pid, host) of the process training this folder, None when nobody is: a probe
+        that takes the lock and drops it at once (or waits out a holder that is exiting)."""
         if fcntl is None or not self.lock_path.is_file():
             return None
         if str(self.path.resolve()) in _HELD:
