@@ -8,12 +8,13 @@ small run is trained first with `vias train` into a temporary folder) and runs `
 client threads against it for ``--seconds``, each on its own keep-alive connection, each
 paced to ``--rate`` requests a second (0: as fast as the server answers), all together
 stopping at ``--max-requests``. Mixed in with the valid ``POST /act`` requests (observations
-and admissible actions of real Setup Table states), 15.5% in all: ``GET /health``, bad JSON, a
-JSON that is not an object, missing fields, action words the policy does not know, a wrong
-method, an unknown path, a body over the 1 MiB limit, and a client that hangs up halfway
-through its body (each client begins with one of every kind, then draws them). Every ``--bucket`` seconds (a minute by default) it prints the requests served, the
-answers by status, client-side connection errors, the p50 and p99 latency of the valid
-``/act`` requests and the server's resident memory (VmRSS of /proc/PID/status, Linux).
+and admissible actions of real Setup Table states), 15.5% in all: ``GET /health``, bad
+JSON, a JSON that is not an object, missing fields, action words the policy does not know, a
+wrong method, an unknown path, a body over the 1 MiB limit, and a client that hangs up
+halfway through its body (each client begins with one of every kind, then draws them).
+Every ``--bucket`` seconds (a minute by default) it prints the requests served, the answers
+by status, client-side connection errors, the p50 and p99 latency of the valid ``/act``
+requests and the server's resident memory (VmRSS of /proc/PID/status, Linux).
 
 Goals, checked at the end (exit code 1 when one is missed): no 5xx answer and no
 connection error on a request the server should answer; the p99 of the last bucket within
@@ -221,8 +222,8 @@ def client(index: int, shared: Shared, states: list[dict], rate: float, began: f
     kinds = ["act", *BAD_MIX]
     first = kinds[index % len(kinds):] + kinds[:index % len(kinds)]  # every kind at least once
     while shared.claim():
-        if interval:
-            next_time += interval * rng.uniform(0.5, 1.5)
+        if interval:  # a client that fell behind does not catch up in a burst
+            next_time = max(next_time, time.monotonic()) + interval * rng.uniform(0.5, 1.5)
             pause = next_time - time.monotonic()
             if pause > 0:
                 time.sleep(pause)
@@ -353,7 +354,7 @@ def soak(args, server: subprocess.Popen, host: str, port: int, states: list[dict
                        for r in records if r.kind != "hang-up")
     unexpected = Counter((r.kind, str(r.status)) for r in records
                          if r.kind != "hang-up" and r.status != EXPECTED_STATUS[r.kind])
-    served = sum(1 for r in records if r.status is not None)
+    served = sum(1 for r in records if r.status is not None and r.kind != "hang-up")
     print(f"\n{len(records)} requests in {elapsed:.0f} s, {served} answered; by status: "
           + ", ".join(f"{s}: {n}" for s, n in sorted(statuses.items()))
           + f"; {sum(r.kind == 'hang-up' for r in records)} clients hung up mid-body")
