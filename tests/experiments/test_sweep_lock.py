@@ -20,6 +20,7 @@ import pytest
 from experiments_testlib import tiny_overrides
 
 from kill_testlib import RESUME_ENV, stop_mid_training, train_command
+from vias.cli import main
 from vias.experiments.grid import SweepSpec
 from vias.experiments.sweep import LOG_FILE, run_sweep
 from vias.train.folder import LOCK_NAME
@@ -34,7 +35,7 @@ def _end(*processes: subprocess.Popen) -> None:
         process.wait()
 
 
-def test_a_sweep_skips_a_run_trained_elsewhere_and_resumes_it_later(tmp_path, tiny):
+def test_a_sweep_skips_a_run_trained_elsewhere_and_resumes_it_later(tmp_path, tiny, capsys):
     """train/sweep: the sweep trains what nobody trains and names the rest."""
     overrides = tiny_overrides(tiny, checkpoint_every=60, eval_every=100)
     spec = SweepSpec.create(tasks="setup-table", methods="tdqn", seeds="0-1", steps=400,
@@ -46,6 +47,15 @@ def test_a_sweep_skips_a_run_trained_elsewhere_and_resumes_it_later(tmp_path, ti
                                                        eval_every=100)), out)
     try:
         checkpoint = (out / "checkpoint.pt").stat().st_mtime_ns
+        flags = ["sweep", "--tasks", "setup-table", "--methods", "tdqn", "--seeds", "0-1",
+                 "--steps", "400", "--out", str(root), "--dry-run"]
+        for name, value in overrides.items():
+            flags += ["--set", f"{name}={value}"]
+        assert main(flags) == 0
+        listed = capsys.readouterr().out
+        assert f"elsewhere {held.path}  (running elsewhere, pid {holder.pid})" in listed
+        assert "2 run(s) under" in listed and "1 running elsewhere, 0 to resume, 1 to start" \
+            in listed
         events = []
         summary = run_sweep(spec, root, workers=1, progress=events.append)
         assert summary.done == [free.path] and not summary.failed
