@@ -8,7 +8,6 @@ import socket
 
 import pytest
 
-from conftest import tiny_config
 from vias.train import checkpoint as ckpt
 from vias.train.folder import NONDETERMINISTIC_COLUMNS, RunFolder
 from vias.train.loop import train
@@ -76,15 +75,19 @@ def test_the_key_follows_what_vis_depends_on_and_a_dead_lock_is_taken_over(tmp_p
     assert share.acquire() == payload and not share.lock.exists()
 
 
-@pytest.fixture(scope="module")
-def saved_share(tmp_path_factory):
-    """A VIS share saved by TDQN+VIS, and the metrics of TDQN+VIAS alone."""
-    root = tmp_path_factory.mktemp("share")
-    train(tiny_config(method="tdqn-vias"), root / "alone", quiet=True)
-    train(tiny_config(method="tdqn-vis", vis_share=str(root / "share")), root / "vis",
-          quiet=True)
-    (saved,) = (root / "share").glob("*.pt")
-    return saved, _metrics(root / "alone")
+_SAVED: dict[str, tuple] = {}
+
+
+@pytest.fixture
+def saved_share(tmp_path_factory, tiny):
+    """A VIS share saved by TDQN+VIS, and the metrics of TDQN+VIAS alone (made once)."""
+    if "share" not in _SAVED:
+        root = tmp_path_factory.mktemp("share")
+        train(tiny(method="tdqn-vias"), root / "alone", quiet=True)
+        train(tiny(method="tdqn-vis", vis_share=str(root / "share")), root / "vis", quiet=True)
+        (saved,) = (root / "share").glob("*.pt")
+        _SAVED["share"] = saved, _metrics(root / "alone")
+    return _SAVED["share"]
 
 
 @pytest.mark.parametrize("damage", [
@@ -93,7 +96,7 @@ def saved_share(tmp_path_factory):
     lambda path: ckpt.save_atomic({"something": "else"}, path),  # not a VIS pre-training
 ], ids=["noise", "truncated", "foreign"])
 def test_a_damaged_share_is_moved_aside_and_vis_computed_again(damage, saved_share, tmp_path,
-                                                               capsys):
+                                                               tiny, capsys):
     original, alone = saved_share
     share = tmp_path / "share"
     share.mkdir()
@@ -102,8 +105,7 @@ def test_a_damaged_share_is_moved_aside_and_vis_computed_again(damage, saved_sha
     damage(saved)
     capsys.readouterr()
 
-    train(tiny_config(method="tdqn-vias", vis_share=str(share)), tmp_path / "shared",
-          quiet=True)
+    train(tiny(method="tdqn-vias", vis_share=str(share)), tmp_path / "shared", quiet=True)
 
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1, lines
