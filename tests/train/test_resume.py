@@ -3,8 +3,9 @@
 import json
 import os
 import subprocess
+import sys
 
-from kill_testlib import RESUME_ENV, kill_mid_training, train_command
+from kill_testlib import RESUME_ENV, kill_mid_training
 from vias.train.folder import NONDETERMINISTIC_COLUMNS, RunFolder
 from vias.train.loop import train
 
@@ -28,6 +29,54 @@ def test_other_seed_other_metrics(tmp_path, tiny):
     assert comparable(tmp_path / "a") != comparable(tmp_path / "b")
 
 
+def _cli(out, config):
+    return [
+        sys.executable,
+        "-m",
+        "vias",
+        "train",
+        "--out",
+        str(out),
+        "--quiet",
+        "--task",
+        config.task,
+        "--method",
+        config.method,
+        "--critic",
+        config.critic,
+        "--steps",
+        str(config.steps),
+        "--eval-every",
+        str(config.eval_every),
+        "--eval-episodes",
+        str(config.eval_episodes),
+        "--checkpoint-every",
+        str(config.checkpoint_every),
+        "--hidden-size",
+        str(config.agent.hidden_size),
+        "--embedding-dim",
+        str(config.agent.embedding_dim),
+        "--batch-size",
+        str(config.agent.batch_size),
+        "--learning-starts",
+        str(config.agent.learning_starts),
+        "--target-sync-every",
+        str(config.agent.target_sync_every),
+        "--buffer-size",
+        str(config.agent.buffer_size),
+        "--per-beta-steps",
+        str(config.agent.per_beta_steps),
+        "--vis-observations",
+        str(config.shaping.vis_observations),
+        "--vis-updates",
+        str(config.shaping.vis_updates),
+        "--vis-batch",
+        str(config.shaping.vis_batch),
+        "--vis-round-observations",
+        str(config.shaping.vis_round_observations),
+    ]
+
+
 def test_resume_after_sigkill_gives_the_same_metrics(tmp_path, tiny):
     config = tiny(
         method="tdqn-vias", critic="oracle:0.1", steps=400, checkpoint_every=60, eval_every=100
@@ -36,10 +85,9 @@ def test_resume_after_sigkill_gives_the_same_metrics(tmp_path, tiny):
     train(config, reference, quiet=True)
 
     out = tmp_path / "killed"
-    kill_mid_training(train_command(out, config), out)
+    kill_mid_training(_cli(out, config), out)
 
-    resumed = subprocess.run(train_command(out, config), env=RESUME_ENV, capture_output=True,
-                             text=True)
+    resumed = subprocess.run(_cli(out, config), env=RESUME_ENV, capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stderr
     assert comparable(out) == comparable(reference)
     saved = json.loads((out / "config.json").read_text())

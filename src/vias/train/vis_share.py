@@ -29,7 +29,6 @@ from vias.train import checkpoint as ckpt
 from vias.train.config import RunConfig
 
 FORMAT = 1
-SAVED_KEYS = ("learner", "init_buffer", "vis_rng", "vis_summary", "critic_stats")
 WAIT_SECONDS = 2.0
 MAX_WAIT_SECONDS = 3600.0
 SHAPING_FIELDS = ("vis_observations", "vis_epsilon", "vis_episode_steps", "vis_updates",
@@ -56,6 +55,9 @@ def vis_key(config: RunConfig) -> str:
     }
     text = json.dumps(payload, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+SAVED_KEYS = ("learner", "init_buffer", "vis_rng", "vis_summary", "critic_stats")
 
 
 class VisShare:
