@@ -11,7 +11,7 @@ import torch
 
 from vias.train.folder import NONDETERMINISTIC_COLUMNS, RunFolder
 from vias.train.loop import train
-from vias.train.vis_share import VisShare, vis_key
+from vias.train.vis_share import SAVED_KEYS, VisShare, vis_key
 
 
 def _metrics(out):
@@ -70,8 +70,9 @@ def test_the_key_follows_what_vis_depends_on_and_a_dead_lock_is_taken_over(tmp_p
     share.lock.write_text(f"{socket.gethostname()} {dead.pid}")
     assert share.acquire() is None  # the lock of a process that is gone is taken over
     assert share.lock.read_text().endswith(str(os.getpid()))
-    share.save({"x": 1})
-    assert share.acquire() == {"x": 1} and not share.lock.exists()
+    payload = dict.fromkeys(SAVED_KEYS, 1)
+    share.save(payload)
+    assert share.acquire() == payload and not share.lock.exists()
 
 
 def _other_value(name: str, value):
