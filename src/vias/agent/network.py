@@ -33,11 +33,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from vias.agent.gru import PackedLayout, packed_gru
+from vias.agent.gru import PrefixTrie, trie_gru
 from vias.agent.mentions import MentionIndex
 
-# Without gradients, nn.GRU's C++ loop beats the packed Python loop on small batches
-# (acting: one state); from this many sequences on, the packed GRU is faster.
+# Without gradients, nn.GRU's C++ loop beats the trie's Python loop on small batches
+# (acting: one state; evaluation); from this many sequences on, the trie GRU is faster.
 NATIVE_BELOW = 32
 HEAD_KINDS = ("conditioned", "independent")
 
@@ -81,8 +81,9 @@ class ConditionedArgs:
 class TDQNNetwork(nn.Module):
     """Observation text -> Q heads.
 
-    ``recurrence``: "packed" (default) runs the GRU with ``vias.agent.gru`` for training and
-    for large no-grad batches (target network), ``nn.GRU`` for small no-grad batches (acting);
+    ``recurrence``: "packed" (default) runs the GRU over the batch's prefix trie
+    (``vias.agent.gru``: each distinct prefix once) for training and for large no-grad
+    batches (target network), ``nn.GRU`` for small no-grad batches (acting);
     "native" always uses ``nn.GRU``. Both compute the same function of the same parameters.
     """
 
@@ -152,14 +153,13 @@ class TDQNNetwork(nn.Module):
 
     def _run_gru(self, gru: nn.GRU, tokens: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
         """``gru``'s state after each sequence's last token: [B, hidden]."""
-        width = tokens.shape[1]
         needs_grad = torch.is_grad_enabled() and gru.weight_hh_l0.requires_grad
         if self.recurrence == "native" or (not needs_grad and len(tokens) < NATIVE_BELOW):
             out, _ = gru(self.embedding(tokens))
             return out[torch.arange(len(tokens), device=tokens.device), lengths - 1]
         hidden = gru.hidden_size
-        layout = PackedLayout.from_lengths(lengths, width)
-        flat_tokens = tokens.reshape(-1)[layout.token_index]
+        trie = PrefixTrie.from_tokens(tokens, lengths).to(tokens.device)
+        flat_tokens = tokens.reshape(-1)[trie.token_index]
         b_hh = gru.bias_hh_l0
         # r and z recurrent biases add to the input term (see vias.agent.gru)
         bias = gru.bias_ih_l0 + torch.cat([b_hh[: 2 * hidden], b_hh.new_zeros(hidden)])
@@ -169,8 +169,7 @@ class TDQNNetwork(nn.Module):
             gi = F.embedding(flat_tokens, table)
         else:
             gi = F.linear(self.embedding(flat_tokens), gru.weight_ih_l0, bias)
-        h_sorted = packed_gru(gi, gru.weight_hh_l0, b_hh[2 * hidden :], layout)
-        return torch.empty_like(h_sorted).index_copy_(0, layout.order, h_sorted)
+        return trie_gru(gi, gru.weight_hh_l0, b_hh[2 * hidden :], trie)
 
     def forward(self, tokens: torch.Tensor, lengths: torch.Tensor) -> Heads:
         z = F.relu(self.hidden(self.encode(tokens, lengths)))
