@@ -96,46 +96,46 @@ def _forward_steps(
 ) -> tuple[torch.Tensor, ...]:
     """Run the recurrence over the trie's nodes; returns the buffers the backward needs.
 
-    Per step: one gather of the parents' states, one matrix product and six elementwise
-    ops; every per-step view is made up front with ``split`` (slicing inside the loop costs
-    as much as the arithmetic here). Returns h of every node, its parent's h (0 at depth
-    0), W_hh h_parent (+ b_hn in the n block), the r and z gates and n.
+    Per step: one gather of the parents' states, two matrix products that add their bias
+    (r and z: the input term; n: b_hn) and four elementwise ops; every per-step view is made
+    up front with ``split`` (slicing inside the loop costs as much as the arithmetic here).
+    Returns h of every node, its parent's h (0 at depth 0), W_hn h_parent + b_hn, the r and
+    z gates and n.
     """
     n_nodes, three_h = gi.shape
     hidden = three_h // 3
     sizes = trie.sizes
     out = gi.new_empty(n_nodes, hidden)  # h of every node
     hp = gi.new_empty(n_nodes, hidden)  # h of its parent
-    gh = gi.new_empty(n_nodes, three_h)  # W_hh h_parent, then + b_hn in the n block
     rz = gi.new_empty(n_nodes, 2 * hidden)  # r and z gates
+    gh_n = gi.new_empty(n_nodes, hidden)  # W_hn h_parent + b_hn
     cand = gi.new_empty(n_nodes, hidden)  # candidate n
-    w_hh_t = w_hh.t()
+    w_rz_t, w_n_t = w_hh[: 2 * hidden].t(), w_hh[2 * hidden :].t()
     views = zip(
         gi[:, : 2 * hidden].split(sizes),
         gi[:, 2 * hidden :].split(sizes),
         trie.parent.split(sizes),
         hp.split(sizes),
-        gh.split(sizes),
         rz.split(sizes),
+        gh_n.split(sizes),
         cand.split(sizes),
         out.split(sizes),
         strict=True,
     )
     h_before = None
-    for gi_rz_t, gi_n_t, parent_t, hp_t, gh_t, rz_t, n_t, out_t in views:
+    for gi_rz_t, gi_n_t, parent_t, hp_t, rz_t, gh_n_t, n_t, out_t in views:
         if h_before is None:
             hp_t.zero_()
         else:
             torch.index_select(h_before, 0, parent_t, out=hp_t)
-        torch.mm(hp_t, w_hh_t, out=gh_t)
-        torch.add(gi_rz_t, gh_t[:, : 2 * hidden], out=rz_t)
+        torch.addmm(gi_rz_t, hp_t, w_rz_t, out=rz_t)
         rz_t.sigmoid_()  # r, z
-        gh_n_t = gh_t[:, 2 * hidden :].add_(b_hn)
+        torch.addmm(b_hn, hp_t, w_n_t, out=gh_n_t)
         torch.addcmul(gi_n_t, rz_t[:, :hidden], gh_n_t, out=n_t)
         n_t.tanh_()  # n
         torch.lerp(n_t, hp_t, rz_t[:, hidden:], out=out_t)  # h' = n + z (h - n)
         h_before = out_t
-    return out, hp, gh, rz, cand
+    return out, hp, gh_n, rz, cand
 
 
 _aten = torch.ops.aten
@@ -144,7 +144,7 @@ _aten = torch.ops.aten
 class _TrieGRU(torch.autograd.Function):
     @staticmethod
     def forward(ctx, gi, w_hh, b_hn, trie):
-        out, hp, gh, rz, cand = _forward_steps(gi, w_hh, b_hn, trie)
+        out, hp, gh_n, rz, cand = _forward_steps(gi, w_hh, b_hn, trie)
         n_nodes, hidden = out.shape
         r, z = rz[:, :hidden], rz[:, hidden:]
         # Gate derivatives for all nodes at once. With dh the gradient of a node's h:
@@ -152,7 +152,7 @@ class _TrieGRU(torch.autograd.Function):
         #   d z_pre = dh (h_parent - n) z (1 - z),  so d(W_hh h_parent) = dh * coeff per block
         a = _aten.tanh_backward(1 - z, cand)
         coeff = gi.new_empty(n_nodes, 3 * hidden)
-        _aten.sigmoid_backward.grad_input(a * gh[:, 2 * hidden :], r, grad_input=coeff[:, :hidden])
+        _aten.sigmoid_backward.grad_input(a * gh_n, r, grad_input=coeff[:, :hidden])
         _aten.sigmoid_backward.grad_input(hp - cand, z, grad_input=coeff[:, hidden : 2 * hidden])
         torch.mul(a, r, out=coeff[:, 2 * hidden :])
         ctx.save_for_backward(w_hh, z, a, coeff, hp)  # z: a strided view of rz, not copied
