@@ -1,13 +1,14 @@
 """Does a speed change keep learning? TDQN+VIAS curves of this code against another commit's.
 
     python benchmarks/learning_check.py --out runs/learning-check [--baseline 8fec61a]
-        [--tasks all] [--seeds 0-2] [--steps 3000] [--variant NAME=FLAGS ...]
+        [--tasks all] [--seeds 0-2] [--steps 3000] [--variant NAME=FLAGS ...] [--no-default]
 
 For every task and seed: ``vias train --method tdqn-vias --critic oracle:0.05 --steps N
 --eval-every 500 --eval-episodes 30`` on the code of ``--baseline`` (exported with ``git
 archive``) and on this code, once with its defaults and once per ``--variant`` (flags of
 ``vias train``, e.g. ``fillers=--drop-fillers``), each in its own process with its own
-critic cache. Printed per run: the success curve and the CPU seconds of the process; per
+critic cache (``--no-default``: no run of this code with its defaults, for a baseline
+that computes what this code's defaults compute). Printed per run: the success curve and the CPU seconds of the process; per
 variant and task: the mean curve over seeds, the mean of its points and the CPU ratio to
 the baseline. Runs already in ``--out`` are kept (a stopped check resumes).
 
@@ -59,14 +60,17 @@ def main() -> None:
     parser.add_argument("--seeds", default="0-2")
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--variant", action="append", default=[], metavar="NAME=FLAGS")
+    parser.add_argument("--no-default", action="store_true",
+                        help="no run of this code with its defaults")
     args = parser.parse_args()
     out = Path(args.out)
     tasks = TASKS if args.tasks == "all" else tuple(args.tasks.split(","))
     baseline_src = out / "code" / args.baseline / "src"
     if not baseline_src.is_dir():
         export_commit(args.baseline, out / "code" / args.baseline)
-    variants = {args.baseline: (baseline_src, []),
-                "this code": (ROOT / "src", [])}
+    variants = {args.baseline: (baseline_src, [])}
+    if not args.no_default:
+        variants["this code"] = (ROOT / "src", [])
     for text in args.variant:
         name, _, flags = text.partition("=")
         variants[name] = (ROOT / "src", shlex.split(flags))

@@ -203,3 +203,90 @@ def test_a_critic_whose_values_are_not_returns_is_trusted_less(tmp_path, tiny):
     trainer = Trainer(constant, tmp_path / "constant", quiet=True)
     trainer.run()
     assert trainer.vis_summary["critic_trust"] == 1.0
+
+
+class ChainEnv:
+    """A small text env: a chain of ``size`` rooms, walk forward or back; nothing else."""
+
+    goal_text, domain = "reach the end", "household"
+    admissible_texts = ("forward", "back")
+    admissible_ids = np.array([[0, 1, 0], [0, 2, 0]])
+
+    def __init__(self, size: int = 5):
+        self.size, self.room = size, 0
+
+    def oracle_context(self):
+        return None
+
+    def _observe(self):
+        observation = f"Goal: reach the end. Obs: room {self.room}."
+        return observation, {"admissible": list(self.admissible_texts)}
+
+    def reset(self, seed=None, options=None):
+        self.room = 0
+        return self._observe()
+
+    def step(self, action):
+        self.room = min(self.room + 1, self.size - 1) if action == "forward" else \
+            max(self.room - 1, 0)
+        return (*self._observe()[:1], 0.0, False, False, self._observe()[1])
+
+
+def test_collection_stops_when_a_window_of_steps_brought_nothing_new():
+    env = ChainEnv(5)
+    steps = []
+    samples, _ = collect(env, 100, np.random.default_rng(0), steps=steps, patience=40)
+    assert len(samples) == 5  # every room
+    last_new = [s.observation for s in steps].index(samples[-1].query.observation)
+    assert len(steps) == last_new + 1 + 40  # then 40 steps without anything new
+    steps = []
+    collect(env, 100, np.random.default_rng(0), steps=steps)
+    assert len(steps) == 50 * 100  # without patience: the whole step budget
+
+
+def test_vis_stops_when_the_held_out_loss_stops_falling():
+    from vias.methods.vis import StopRule
+
+    env = HouseholdEnv("setup-table")
+    tokenizer = Tokenizer(env.vocabulary_words())
+    samples, values = collect(env, 40, np.random.default_rng(0), OracleCritic(), epsilon=0.5)
+    buffer = init_buffer(tokenizer, samples, values)
+    learner = _learner(env, tokenizer, lr=3e-3)
+    stop = StopRule(patience=40, holdout=0.2, check_every=5)
+    train_rows, held = stop.split(len(buffer))
+    assert len(held) == 8 and not set(train_rows) & set(held)
+    held_tokens = {buffer.obs[r].tobytes() for r in held}
+    trained_on = []
+    step = learner.pretrain_step
+
+    def spy(init):
+        trained_on.extend(bytes(t[:n].numpy().tobytes()) for t, n in
+                          zip(init.obs_tokens, init.obs_lengths, strict=True))
+        return step(init)
+
+    learner.pretrain_step = spy
+    before = learner.init_loss(buffer.batch(held))
+    summary = pretrain(learner, buffer, 3000, 8, np.random.default_rng(1), stop=stop)
+    assert summary["vis_updates_run"] < 3000  # stopped before the cap
+    assert summary["vis_updates_run"] == len(trained_on) / 8
+    assert not held_tokens & set(trained_on)  # the held-out slice is never trained on
+    assert learner.init_loss(buffer.batch(held)) < before
+
+
+def test_a_run_records_the_vis_updates_it_took(tmp_path, tiny):
+    from vias.train.loop import Trainer
+
+    config = tiny(method="tdqn-vis", steps=0)
+    trainer = Trainer(config, tmp_path / "all", quiet=True)
+    trainer.run()
+    shaping = config.shaping
+    per_round = round(shaping.vis_updates * shaping.vis_round_observations
+                      / shaping.vis_observations)
+    assert trainer.vis_summary["vis_updates_run"] == shaping.vis_updates + \
+        (shaping.vis_rounds - 1) * per_round
+    config = tiny(method="tdqn-vis", steps=0)
+    config.shaping.vis_updates, config.shaping.vis_patience = 4000, 20
+    config.shaping.vis_check_every = 5
+    trainer = Trainer(config, tmp_path / "early", quiet=True)
+    trainer.run()
+    assert trainer.vis_summary["vis_updates_run"] < 4000 * (1 + 2 * 10 / 30)

@@ -191,6 +191,11 @@ class TDQNLearner:
         self.n_pretrain_steps += 1
         return {"vis_loss": float(loss.detach()), "grad_norm": float(grad_norm)}
 
+    @torch.no_grad()
+    def init_loss(self, init: InitBatch) -> float:
+        """Eq. 3 on ``init`` without a step (VIS's held-out loss)."""
+        return float(self._init_loss(init.to(self.device)))
+
     def _init_loss(self, init: InitBatch, heads: Heads | None = None,
                    offset: int = 0) -> torch.Tensor:
         """Eq. 3: mean over the pairs of (f - Q(o, a))^2 (of each used head with

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,6 +69,7 @@ def collect(
     greedy: Callable[[str, dict, np.ndarray], int] | None = None,
     known: Collection[str] = (),
     steps: list[Step] | None = None,
+    patience: int | None = None,
 ) -> tuple[list[Sample], list[np.ndarray] | None]:
     """Distinct observations met by an agent on the env's split, before any training.
 
@@ -77,16 +79,23 @@ def collect(
     states near the goal that a random agent rarely sees), or by ``greedy(observation, info,
     values)`` (the pre-trained agent itself, in the later rounds of VIS). Observations in
     ``known`` are walked through but not collected again; ``steps``, when given, receives
-    every step taken. Returns the samples and, with a critic, its values for each.
+    every step taken. With ``patience``, the walk stops early once that many steps in a row
+    brought no new observation (a small game's states are all known by then). Returns the
+    samples and, with a critic, its values for each.
     """
     samples: dict[str, Sample] = {}
     values: dict[str, np.ndarray] = {}
     observation, info = env.reset(seed=int(rng.integers(2**31 - 1)))
     budget = 50 * count
+    since_new = 0  # steps since the last new observation
     while len(samples) < count and budget > 0:
+        if patience is not None and since_new >= patience:
+            break
         budget -= 1
+        since_new += 1
         query_values = values.get(observation)
         if observation not in samples and observation not in known:
+            since_new = 0
             samples[observation] = Sample(critic_query(env, observation), env.admissible_ids)
             if critic is not None:
                 query_values = values[observation] = critic.score([samples[observation].query])[0]
@@ -187,6 +196,24 @@ def init_buffer(tokenizer, samples: list[Sample], values: list[np.ndarray],
     return buffer
 
 
+@dataclass(frozen=True)
+class StopRule:
+    """When VIS has learned: the Eq. 3 loss on a held-out slice of D_init (every
+    ``round(1 / holdout)``-th observation, never sampled for an update) has not fallen below
+    its best for ``patience`` updates; it is measured every ``check_every`` updates."""
+
+    patience: int
+    holdout: float = 0.1
+    check_every: int = 25
+
+    def split(self, n_observations: int) -> tuple[np.ndarray, np.ndarray]:
+        """(rows to train on, held-out rows) of a D_init of ``n_observations``."""
+        every = max(2, round(1 / self.holdout))
+        rows = np.arange(n_observations)
+        held = rows % every == every - 1
+        return rows[~held], rows[held]
+
+
 def pretrain(
     learner,
     buffer: InitBuffer,
@@ -194,13 +221,32 @@ def pretrain(
     batch_observations: int,
     rng: np.random.Generator,
     on_update: Callable[[int, float], None] | None = None,
+    stop: StopRule | None = None,
 ) -> dict[str, float]:
-    """Eq. 3 over D_init; returns the loss before and after pre-training."""
+    """Eq. 3 over D_init, ``updates`` updates or, with ``stop``, until the held-out loss
+    stops falling; returns the loss before and after pre-training and the updates run."""
     first = last = float("nan")
+    train_rows, held = (None, None) if stop is None else stop.split(len(buffer))
+    if held is not None and (not len(held) or not len(train_rows)):
+        train_rows, held = None, None  # too small to hold any out
+    held_batch = None if held is None else buffer.batch(held)
+    best, best_at, run = math.inf, 0, 0
     for update in range(updates):
-        loss = learner.pretrain_step(buffer.sample(batch_observations, rng))["vis_loss"]
+        if held_batch is not None and update % stop.check_every == 0:
+            loss = learner.init_loss(held_batch)
+            if loss < best:
+                best, best_at = loss, update
+            elif update - best_at >= stop.patience:
+                break
+        if train_rows is None:
+            sample = buffer.sample(batch_observations, rng)
+        else:
+            size = min(batch_observations, len(train_rows))
+            sample = buffer.batch(rng.choice(train_rows, size=size, replace=False))
+        loss = learner.pretrain_step(sample)["vis_loss"]
         first = loss if update == 0 else first
         last = loss
+        run += 1
         if on_update is not None:
             on_update(update, loss)
     learner.sync_target()
@@ -209,4 +255,5 @@ def pretrain(
         "vis_loss_first": first,
         "vis_loss_last": last,
         "vis_observations": float(len(buffer)),
+        "vis_updates_run": float(run),
     }

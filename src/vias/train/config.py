@@ -78,6 +78,26 @@ class ShapingConfig:
         default=0.2,
     )
     vis_batch: int = _help("VIS: observations per pre-training update", default=64)
+    vis_patience: int | None = _help(
+        "VIS: a round's pre-training stops when the Eq. 3 loss on a held-out slice of D_init "
+        "has not fallen for this many updates (vis_updates stays the cap); default: no "
+        "early stop",
+        default=None,
+    )
+    vis_holdout: float = _help(
+        "VIS, with vis_patience: share of D_init's observations held out from pre-training "
+        "to measure the loss on, in (0, 0.5]",
+        default=0.1,
+    )
+    vis_check_every: int = _help(
+        "VIS, with vis_patience: updates between two measurements of the held-out loss",
+        default=25,
+    )
+    vis_collect_patience: int | None = _help(
+        "VIS: a collection stops when this many steps in a row brought no new observation "
+        "(else at its target or after 50 steps per observation); default: never early",
+        default=None,
+    )
     demos: str | None = _help(
         "VIS: a JSONL file of demonstration transcripts to collect observations from "
         "instead of a random agent",
@@ -90,9 +110,14 @@ class ShapingConfig:
         if not 0 < self.query_fraction <= 4:
             raise ValueError(f"query_fraction must be in (0, 4], got {self.query_fraction}")
         for name in ("vis_observations", "vis_updates", "vis_batch", "vis_rounds",
-                     "vis_round_observations"):
+                     "vis_round_observations", "vis_check_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("vis_patience", "vis_collect_patience"):
+            if getattr(self, name) is not None and getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 < self.vis_holdout <= 0.5:
+            raise ValueError(f"vis_holdout must be in (0, 0.5], got {self.vis_holdout}")
         if self.vis_episode_steps is not None and self.vis_episode_steps < 1:
             raise ValueError(f"vis_episode_steps must be >= 1, got {self.vis_episode_steps}")
         for name in ("vis_epsilon", "vis_round_epsilon"):

@@ -37,6 +37,7 @@ from vias.methods.rs import shaped_reward
 from vias.methods.vas import query_interval
 from vias.methods.vis import (
     Step,
+    StopRule,
     collect,
     collect_demos,
     critic_consistency,
@@ -323,6 +324,9 @@ class Trainer:
         collector = self.config.make_env("train", shaping.vis_episode_steps)
         steps: list[Step] = []
         timer = self.timer
+        stop = None if shaping.vis_patience is None else StopRule(
+            shaping.vis_patience, shaping.vis_holdout, shaping.vis_check_every)
+        patience = shaping.vis_collect_patience
         with timer.phase("vis_collection"):
             if shaping.demos:
                 samples = collect_demos(collector, shaping.demos, shaping.vis_observations, steps)
@@ -331,14 +335,14 @@ class Trainer:
             else:
                 samples, values = collect(
                     collector, shaping.vis_observations, self.vis_rng, self.critic,
-                    shaping.vis_epsilon, steps=steps,
+                    shaping.vis_epsilon, steps=steps, patience=patience,
                 )
             answers = {s.query.observation: v for s, v in zip(samples, values, strict=True)}
             self.init_buffer = init_buffer(self.tokenizer, samples, values)
         with timer.phase("vis_updates"):
             summary = pretrain(
                 self.learner, self.init_buffer, shaping.vis_updates, shaping.vis_batch,
-                self.vis_rng,
+                self.vis_rng, stop=stop,
             )
         round_updates = max(
             1, round(shaping.vis_updates * shaping.vis_round_observations
@@ -349,7 +353,7 @@ class Trainer:
                 more, more_values = collect(
                     collector, shaping.vis_round_observations, self.vis_rng, self.critic,
                     shaping.vis_round_epsilon, greedy=self._greedy_on_q, known=answers.keys(),
-                    steps=steps,
+                    steps=steps, patience=patience,
                 )
                 answers.update((s.query.observation, v) for s, v in zip(more, more_values,
                                                                         strict=True))
@@ -357,17 +361,19 @@ class Trainer:
             with timer.phase("vis_updates"):
                 last = pretrain(
                     self.learner, self.init_buffer, round_updates, shaping.vis_batch,
-                    self.vis_rng,
+                    self.vis_rng, stop=stop,
                 )
             summary.update(vis_loss_last=last["vis_loss_last"], vis_pairs=last["vis_pairs"],
-                           vis_observations=last["vis_observations"])
+                           vis_observations=last["vis_observations"],
+                           vis_updates_run=summary["vis_updates_run"] + last["vis_updates_run"])
         summary["vis_rounds"] = float(shaping.vis_rounds)
         summary["critic_consistency"] = critic_consistency(steps, answers, self.config.agent.gamma)
         self.vis_summary = summary
         summary["critic_trust"] = self._critic_trust()
         self._say(
             f"VIS: pre-trained on {int(summary['vis_pairs'])} pairs of "
-            f"{int(summary['vis_observations'])} observations, loss "
+            f"{int(summary['vis_observations'])} observations in "
+            f"{int(summary['vis_updates_run'])} updates, loss "
             f"{summary['vis_loss_first']:.4f} -> {summary['vis_loss_last']:.4f}; the critic's "
             f"Bellman residual {summary['critic_consistency']:.3f}, so its terms weigh "
             f"x{summary['critic_trust']:.2f} in training"

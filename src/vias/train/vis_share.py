@@ -29,7 +29,8 @@ WAIT_SECONDS = 2.0
 MAX_WAIT_SECONDS = 3600.0
 SHAPING_FIELDS = ("vis_observations", "vis_epsilon", "vis_episode_steps", "vis_updates",
                   "vis_batch", "vis_rounds", "vis_round_observations", "vis_round_epsilon",
-                  "demos")
+                  "demos", "vis_patience", "vis_holdout", "vis_check_every",
+                  "vis_collect_patience")
 
 
 def vis_key(config: RunConfig) -> str:
