@@ -1,13 +1,15 @@
 """What a run costs, where its time goes, and how long the paper's 10-seed grid takes.
 
     python benchmarks/grid_speed.py [--baseline 8fec61a] [--task prepare-food] [--steps 3000]
+                                    [--method tdqn-vias] [--critic oracle:0.05]
                                     [--repeats 1] [--grid-steps 2000] [--reference-steps 2000]
                                     [--skip-headline] [--skip-baseline] [--skip-grid]
                                     [--skip-reference]
 
 1. The default TDQN+VIAS run (``--task``, oracle:0.05, ``--steps``, seed 0, every other
-   setting at its default) on this code and on the code of commit ``--baseline`` (exported
-   with ``git archive`` into a temporary folder), each in a fresh process with a fresh
+   setting at its default; ``--method`` and ``--critic`` for another run) on this code and
+   on the code of commit ``--baseline`` (exported with ``git archive`` into a temporary
+   folder), each in a fresh process with a fresh
    critic cache, one after the other (``--repeats`` times, alternating): CPU seconds of the
    process (user + system, imports included) and the ratio. Then the split of this code's
    run: CPU seconds per phase (VIS collection, VIS updates, acting, environment, TD updates,
@@ -98,10 +100,10 @@ def export_commit(commit: str, into: Path) -> Path:
 
 
 def headline(args, root: Path) -> RunCost:
-    train_args = ["--task", args.task, "--method", "tdqn-vias", "--critic", "oracle:0.05",
+    train_args = ["--task", args.task, "--method", args.method, "--critic", args.critic,
                   "--steps", str(args.steps), "--seed", "0"]
-    print(f"1. default TDQN+VIAS run: {args.task}, oracle:0.05, {args.steps} steps, seed 0; "
-          "CPU seconds of the process")
+    print(f"1. default {args.method} run: {args.task}, {args.critic}, {args.steps} steps, "
+          "seed 0; CPU seconds of the process")
     baseline_src = None if args.skip_baseline else export_commit(args.baseline, root / "base")
     ours, theirs = [], []
     for repeat in range(args.repeats):
@@ -257,6 +259,8 @@ def main() -> None:
     parser.add_argument("--baseline", default="8fec61a", help="the commit to compare with")
     parser.add_argument("--task", default="prepare-food")
     parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--method", default="tdqn-vias")
+    parser.add_argument("--critic", default="oracle:0.05")
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--grid-steps", type=int, default=2000)
     parser.add_argument("--reference-steps", type=int, default=2000)

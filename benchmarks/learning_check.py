@@ -8,9 +8,10 @@ For every task and seed: ``vias train --method tdqn-vias --critic oracle:0.05 --
 archive``) and on this code, once with its defaults and once per ``--variant`` (flags of
 ``vias train``, e.g. ``fillers=--drop-fillers``), each in its own process with its own
 critic cache (``--no-default``: no run of this code with its defaults, for a baseline
-that computes what this code's defaults compute). Printed per run: the success curve and the CPU seconds of the process; per
-variant and task: the mean curve over seeds, the mean of its points and the CPU ratio to
-the baseline. Runs already in ``--out`` are kept (a stopped check resumes).
+that computes what this code's defaults compute). Printed per run: the success curve and
+the CPU seconds of the process; per variant and task: the mean curve over seeds, the mean
+of its points and the CPU ratio to the baseline. Runs already in ``--out`` are kept (a
+stopped check resumes).
 
 What the issue asks of a change that only reorders floating-point operations: curves within
 seed noise of the baseline's (3 tasks x 3 seeds); of a change to the arithmetic: the same

@@ -45,6 +45,11 @@ class PhaseTimer:
             self._switch()
             self._open.pop()
 
+    @property
+    def current(self) -> str | None:
+        """The phase being timed now (the innermost), None outside every phase."""
+        return self._open[-1] if self._open else None
+
     def _switch(self) -> None:
         now = time.process_time()
         if self._open:
