@@ -59,6 +59,11 @@ def test_the_key_follows_what_vis_depends_on_and_a_dead_lock_is_taken_over(tmp_p
     other = tiny(method="tdqn-vis")
     other.shaping.vis_updates += 1
     assert vis_key(base) != vis_key(other)
+    early = tiny(method="tdqn-vis")
+    early.shaping.vis_patience = 50
+    later = tiny(method="tdqn-vis")
+    later.shaping.vis_patience, later.shaping.vis_holdout = 50, 0.2
+    assert len({vis_key(base), vis_key(early), vis_key(later)}) == 3
 
     share = VisShare(tmp_path, "k")
     dead = multiprocessing.get_context("spawn").Process(target=os.getpid)

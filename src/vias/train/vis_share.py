@@ -29,8 +29,9 @@ WAIT_SECONDS = 2.0
 MAX_WAIT_SECONDS = 3600.0
 SHAPING_FIELDS = ("vis_observations", "vis_epsilon", "vis_episode_steps", "vis_updates",
                   "vis_batch", "vis_rounds", "vis_round_observations", "vis_round_epsilon",
-                  "demos", "vis_patience", "vis_holdout", "vis_check_every",
-                  "vis_collect_patience")
+                  "demos")
+# in the key only where VIS stops early, so keys made before these fields existed still hold
+STOP_FIELDS = ("vis_patience", "vis_holdout", "vis_check_every", "vis_collect_patience")
 
 
 def vis_key(config: RunConfig) -> str:
@@ -47,7 +48,8 @@ def vis_key(config: RunConfig) -> str:
         "home_seed": config.home_seed,
         "max_episode_steps": config.max_episode_steps,
         "agent": config.agent.to_dict(),
-        "shaping": {name: getattr(shaping, name) for name in SHAPING_FIELDS},
+        "shaping": {name: getattr(shaping, name) for name in SHAPING_FIELDS + (
+            STOP_FIELDS if shaping.vis_patience or shaping.vis_collect_patience else ())},
         "demos_sha256": hashlib.sha256(demos).hexdigest(),
     }
     text = json.dumps(payload, sort_keys=True, default=str)
