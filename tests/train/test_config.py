@@ -43,6 +43,9 @@ def test_cli_flags_reach_nested_configs():
         (["--method", "dqn++"], "unknown method"),
         (["--eval-every", "0"], "eval_every"),
         (["--beta-schedule", "sometimes"], "beta_schedule"),
+        (["--vis-patience", "0"], "vis_patience"),
+        (["--vis-holdout", "0.9"], "vis_holdout"),
+        (["--vis-collect-patience", "-1"], "vis_collect_patience"),
     ],
 )
 def test_bad_input_fails_before_any_work(tmp_path, capsys, flags, message):
