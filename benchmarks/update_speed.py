@@ -1,0 +1,131 @@
+"""One VIS update, one TD update and one action choice on a task's own observations, on this
+code and on the code of another commit, in CPU milliseconds.
+
+    python benchmarks/update_speed.py [--baseline 4b69bb0] [--task prepare-food]
+                                      [--repeats 60]
+
+Data (the same on both codes, from one seed): 6,000 steps of a uniform-random agent on the
+task's train split (paper protocol); D_init holds its first 1,500 distinct observations
+with random values (the values do not change the cost), the replay every transition. Each
+code runs in its own process, one after the other, with every observation's mention codes
+computed before timing (a run computes them once per observation). Timed, as the mean of
+``--repeats`` after 5 warm-up calls:
+  VIS update    ``pretrain_step`` on 64 (and 256) observations of D_init (Eq. 3)
+  TD update     ``update`` on 64 transitions with 16 observations of D_init, the target
+                network run on every o' (cache off) and with the target cache on
+  acting        ``q_values`` of 1 state and of 10 states
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def measure(task: str, repeats: int) -> None:
+    import numpy as np
+    import torch
+
+    from vias.agent import Tokenizer, Transition, make_replay
+    from vias.agent.replay.init_buffer import InitBuffer
+    from vias.train.build import build_learner
+    from vias.train.config import RunConfig
+
+    torch.set_num_threads(1)
+    config = RunConfig(task=task, method="tdqn-vias", critic="oracle:0.05")
+    env = config.make_env("train")
+    tokenizer = Tokenizer(env.vocabulary_words(), max_len=config.agent.max_tokens)
+    learner = build_learner(config.agent, tokenizer, env, seed=0)
+    rng = np.random.default_rng(0)
+    replay, init, seen, every_obs = make_replay(config.agent), InitBuffer(), set(), []
+    observation, info = env.reset(seed=0)
+    for _ in range(6000):
+        admissible = info["admissible_ids"]
+        action = int(rng.integers(len(admissible)))
+        tokens = tokenizer.encode(observation)
+        every_obs.append(tokens)
+        if observation not in seen and len(seen) < 1500:
+            seen.add(observation)
+            init.add(tokens, admissible, rng.random(len(admissible)))
+        following, reward, terminated, truncated, next_info = env.step(info["admissible"][action])
+        replay.add(Transition(
+            obs=tokens, action=tuple(admissible[action]), reward=reward,
+            next_obs=tokenizer.encode(following), terminated=terminated,
+            next_admissible=next_info["admissible_ids"], f=float(rng.random()),
+            admissible=admissible, f_admissible=rng.random(len(admissible))))
+        if terminated or truncated:
+            following, next_info = env.reset()
+        observation, info = following, next_info
+    for tokens in every_obs:
+        learner.online.mentions.observation_codes(tokens)
+
+    def ms(call, n=repeats):
+        for _ in range(5):
+            call()
+        start = time.process_time()
+        for _ in range(n):
+            call()
+        return 1000 * (time.process_time() - start) / n
+
+    def td_update():
+        batch = replay.sample(64, sample_rng)
+        stats = learner.update(batch, init.sample(16, sample_rng), 1.0)
+        replay.update_priorities(batch.indices, stats.pop("td_errors"))
+
+    sample_rng = np.random.default_rng(1)
+    rows = {}
+    for size in (64, 256):
+        rows[f"VIS update, batch {size}"] = ms(
+            lambda size=size: learner.pretrain_step(init.sample(size, sample_rng)))
+    cache = learner.config.target_cache_size
+    learner.config.target_cache_size = 0
+    rows["TD update, 64 + 16 D_init, target on every o'"] = ms(td_update)
+    learner.config.target_cache_size = cache
+    rows["TD update, 64 + 16 D_init, target cache on"] = ms(td_update)
+    states = [tokenizer.encode(o) for o in sorted(seen)[:10]]
+    actions = [np.array([[0, 0, 0]])] * 10
+    rows["acting, 1 state"] = ms(lambda: learner.q_values(states[:1], actions[:1]), 5 * repeats)
+    rows["acting, 10 states"] = ms(lambda: learner.q_values(states, actions), 5 * repeats)
+    for name, value in rows.items():
+        print(f"{name}\t{value:.2f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", default="4b69bb0")
+    parser.add_argument("--task", default="prepare-food")
+    parser.add_argument("--repeats", type=int, default=60)
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        measure(args.task, args.repeats)
+        return
+    from grid_speed import ROOT, export_commit
+
+    print(f"{args.task}, CPU ms of one call (mean of {args.repeats}); load average "
+          f"{os.getloadavg()[0]:.1f}")
+    with tempfile.TemporaryDirectory(prefix="vias-update-speed-") as folder:
+        codes = {"this code": ROOT / "src",
+                 args.baseline: export_commit(args.baseline, Path(folder))}
+        figures = {}
+        for name, src in codes.items():
+            child = subprocess.run(
+                [sys.executable, __file__, "--child", "--task", args.task, "--repeats",
+                 str(args.repeats)], env={**os.environ, "PYTHONPATH": str(src)},
+                capture_output=True, text=True, check=True)
+            figures[name] = dict(line.split("\t") for line in child.stdout.splitlines())
+    print(f"   {'':<48} {'this code':>10} {args.baseline:>10} {'ratio':>7}")
+    for row, ours in figures["this code"].items():
+        theirs = figures[args.baseline][row]
+        print(f"   {row:<48} {float(ours):10.2f} {float(theirs):10.2f} "
+              f"x{float(theirs) / float(ours):6.2f}")
+    print(f"   load average at the end {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
