@@ -118,7 +118,7 @@ def headline(args, root: Path) -> RunCost:
     if theirs:
         old_cpu = min(run.cpu for run in theirs)
         print(f"   ratio, {args.baseline} / this code: x{old_cpu / new_cpu:.2f} "
-              f"(goal: x4; the fastest of {args.repeats} each)")
+              f"(the fastest of {args.repeats} each)")
     split = ours[0].result["cpu_seconds"]
     total = sum(split.values())
     print(f"   where this code's run spends its CPU ({total:.1f} s in the phases; the rest of "
