@@ -38,9 +38,10 @@ import torch
 class PrefixTrie:
     """The distinct prefixes of a batch of sequences, depth-major.
 
-    Node j of depth t stands for a prefix of length t + 1; depth t holds ``sizes[t]`` nodes
-    from ``offsets[t]`` on. Within a depth, nodes are in the lexicographic order of their
-    prefixes, so the parents of one depth's nodes are in non-decreasing order.
+    Node j of depth t stands for a prefix of length t + 1; depth t holds ``sizes[t]`` nodes,
+    after the ``sum(sizes[:t])`` of the depths before it. Within a depth, nodes are in the
+    lexicographic order of their prefixes, so the parents of one depth's nodes are in
+    non-decreasing order.
     """
 
     sizes: list[int]  # [T] nodes of each depth
