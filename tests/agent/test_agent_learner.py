@@ -163,7 +163,8 @@ def test_target_synced_every_c_updates():
 
 
 def test_validity_loss_option_trains_admissible_templates_up():
-    lrn = learner(validity_loss_weight=1.0, lr=1e-2, vas_lambda=0.0, heads="independent")
+    lrn = learner(validity_loss_weight=1.0, lr=1e-2, vas_lambda=0.0, heads="independent",
+                  lr_warmup_updates=0)
     batch = random_batch(8, n=8)
     for _ in range(40):
         stats = lrn.update(batch)
