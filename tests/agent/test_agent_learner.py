@@ -23,8 +23,11 @@ from vias.agent import AgentConfig, PrioritizedReplay, TDQNLearner, Transition, 
 from vias.agent.network import action_values
 from vias.agent.replay.init_buffer import InitBuffer
 
-# VAS on the taken action's f: the transitions of these tests carry f, not f_admissible
-SMALL = dict(embedding_dim=8, hidden_size=16, num_threads=1, vas_actions="taken")
+# VAS on the taken action's f: the transitions of these tests carry f, not f_admissible.
+# The mechanics of single updates: no warm-up, the greedy policy on the online weights (the
+# tests of those two options set them).
+SMALL = dict(embedding_dim=8, hidden_size=16, num_threads=1, vas_actions="taken",
+             lr_warmup_updates=0, policy_averaging=0.0)
 
 
 def learner(seed=0, **kw) -> TDQNLearner:

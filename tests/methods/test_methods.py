@@ -115,9 +115,13 @@ def _batch_with_f(env, tokenizer, f):
 def test_vas_term_moves_q_toward_f_and_vanishes_where_f_is_unknown():
     env = HouseholdEnv("setup-table")
     tokenizer = Tokenizer(env.vocabulary_words())
-    with_f = _learner(env, tokenizer, vas_lambda=5.0, lr=3e-3, target_sync_every=1000)
-    without = _learner(env, tokenizer, vas_lambda=5.0, lr=3e-3, target_sync_every=1000)
-    plain = _learner(env, tokenizer, vas_lambda=0.0, lr=3e-3, target_sync_every=1000)
+    # no warm-up: 15 updates at full rate
+    with_f = _learner(env, tokenizer, vas_lambda=5.0, lr=3e-3, target_sync_every=1000,
+                      lr_warmup_updates=0)
+    without = _learner(env, tokenizer, vas_lambda=5.0, lr=3e-3, target_sync_every=1000,
+                       lr_warmup_updates=0)
+    plain = _learner(env, tokenizer, vas_lambda=0.0, lr=3e-3, target_sync_every=1000,
+                     lr_warmup_updates=0)
     high = _batch_with_f(env, tokenizer, 0.95)
     unknown = _batch_with_f(env, tokenizer, float("nan"))
 
