@@ -148,7 +148,7 @@ def test_a_full_disk_at_the_critic_cache(tiny, tmp_path, monkeypatch):
     run(tmp_path / "reference", tmp_path / "reference.sqlite")
     reference = comparable(tmp_path / "reference")
     cache_path, out = tmp_path / "cache.sqlite", tmp_path / "run"
-    stored = _full_after(monkeypatch, writes=100)
+    stored = _full_after(monkeypatch, writes=20)
     with pytest.raises(OSError) as caught:
         run(out, cache_path)
     monkeypatch.undo()
@@ -233,5 +233,5 @@ def test_an_atomic_write_that_fails_leaves_the_file_as_it_was(tmp_path_factory, 
             ckpt.write_text_atomic(path, after)
     assert caught.value.errno == errno.ENOSPC
     assert caught.value.filename == str(path)  # the error names the file, not the temporary
-    assert path.read_text(encoding="utf-8") == before
+    assert path.read_bytes().decode("utf-8") == before  # bytes: read_text would turn \r to \n
     assert [p.name for p in folder.iterdir()] == ["metrics.csv"]
