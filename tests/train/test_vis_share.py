@@ -86,7 +86,8 @@ def _other_value(name: str, value):
 
     choices = {"td_fit": agent_config.CRITIC_FITS, "beta_schedule": agent_config.BETA_SCHEDULES,
                "vas_actions": agent_config.VAS_ACTIONS, "critic_trust": agent_config.TRUST_KINDS,
-               "policy": agent_config.POLICIES, "replay": agent_config.REPLAY_KINDS}
+               "policy": agent_config.POLICIES, "replay": agent_config.REPLAY_KINDS,
+               "critic_decay": agent_config.CRITIC_DECAYS}
     if name in choices:
         return next(c for c in choices[name] if c != value)
     if isinstance(value, bool):
