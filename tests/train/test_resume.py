@@ -3,11 +3,10 @@
 import json
 import os
 import subprocess
-import sys
 
 import pytest
 
-from kill_testlib import RESUME_ENV, kill_mid_training
+from kill_testlib import RESUME_ENV, kill_mid_training, train_command
 from vias.train.folder import NONDETERMINISTIC_COLUMNS, RunFolder
 from vias.train.loop import train
 
@@ -31,54 +30,6 @@ def test_other_seed_other_metrics(tmp_path, tiny):
     assert comparable(tmp_path / "a") != comparable(tmp_path / "b")
 
 
-def _cli(out, config):
-    return [
-        sys.executable,
-        "-m",
-        "vias",
-        "train",
-        "--out",
-        str(out),
-        "--quiet",
-        "--task",
-        config.task,
-        "--method",
-        config.method,
-        "--critic",
-        config.critic,
-        "--steps",
-        str(config.steps),
-        "--eval-every",
-        str(config.eval_every),
-        "--eval-episodes",
-        str(config.eval_episodes),
-        "--checkpoint-every",
-        str(config.checkpoint_every),
-        "--hidden-size",
-        str(config.agent.hidden_size),
-        "--embedding-dim",
-        str(config.agent.embedding_dim),
-        "--batch-size",
-        str(config.agent.batch_size),
-        "--learning-starts",
-        str(config.agent.learning_starts),
-        "--target-sync-every",
-        str(config.agent.target_sync_every),
-        "--buffer-size",
-        str(config.agent.buffer_size),
-        "--per-beta-steps",
-        str(config.agent.per_beta_steps),
-        "--vis-observations",
-        str(config.shaping.vis_observations),
-        "--vis-updates",
-        str(config.shaping.vis_updates),
-        "--vis-batch",
-        str(config.shaping.vis_batch),
-        "--vis-round-observations",
-        str(config.shaping.vis_round_observations),
-    ]
-
-
 @pytest.mark.parametrize("critic_decay", ["constant", "visits"])
 def test_resume_after_sigkill_gives_the_same_metrics(tmp_path, tiny, critic_decay):
     # "visits": the agent's own counts n(o, a), which weigh the critic, are in the checkpoint
@@ -90,7 +41,7 @@ def test_resume_after_sigkill_gives_the_same_metrics(tmp_path, tiny, critic_deca
     train(config, reference, quiet=True)
 
     out = tmp_path / "killed"
-    command = [*_cli(out, config), "--critic-decay", critic_decay]
+    command = [*train_command(out, config), "--critic-decay", critic_decay]
     kill_mid_training(command, out)
 
     resumed = subprocess.run(command, env=RESUME_ENV, capture_output=True, text=True)

@@ -1,11 +1,10 @@
 """A run on a TextWorld game: deterministic, and a killed run resumes to the same metrics."""
 
 import subprocess
-import sys
 
 from tw_testlib import COIN, needs_textworld
 
-from kill_testlib import RESUME_ENV, kill_mid_training
+from kill_testlib import RESUME_ENV, kill_mid_training, train_command
 from vias.train.folder import NONDETERMINISTIC_COLUMNS, RunFolder
 from vias.train.loop import train
 
@@ -24,26 +23,6 @@ def game_config(tiny, **overrides):
     return tiny(**values)
 
 
-def cli(out, config):
-    agent, shaping = config.agent, config.shaping
-    flags = {
-        "--task": config.task, "--method": config.method, "--critic": config.critic,
-        "--steps": config.steps, "--eval-every": config.eval_every,
-        "--eval-episodes": config.eval_episodes, "--checkpoint-every": config.checkpoint_every,
-        "--hidden-size": agent.hidden_size, "--embedding-dim": agent.embedding_dim,
-        "--batch-size": agent.batch_size, "--learning-starts": agent.learning_starts,
-        "--target-sync-every": agent.target_sync_every, "--buffer-size": agent.buffer_size,
-        "--per-beta-steps": agent.per_beta_steps,
-        "--vis-observations": shaping.vis_observations, "--vis-updates": shaping.vis_updates,
-        "--vis-batch": shaping.vis_batch,
-        "--vis-round-observations": shaping.vis_round_observations,
-    }
-    words = [sys.executable, "-m", "vias", "train", "--out", str(out), "--quiet"]
-    for flag, value in flags.items():
-        words += [flag, str(value)]
-    return words
-
-
 def test_a_text_game_run_learns_and_repeats_itself_exactly(tmp_path, tiny):
     first = train(game_config(tiny), tmp_path / "a", quiet=True)
     train(game_config(tiny), tmp_path / "b", quiet=True)
@@ -58,8 +37,9 @@ def test_a_killed_text_game_run_resumes_to_the_same_metrics(tmp_path, tiny):
     train(config, reference, quiet=True)
 
     out = tmp_path / "killed"
-    kill_mid_training(cli(out, config), out)
+    kill_mid_training(train_command(out, config), out)
 
-    resumed = subprocess.run(cli(out, config), env=RESUME_ENV, capture_output=True, text=True)
+    resumed = subprocess.run(train_command(out, config), env=RESUME_ENV, capture_output=True,
+                             text=True)
     assert resumed.returncode == 0, resumed.stderr
     assert comparable(out) == comparable(reference)
