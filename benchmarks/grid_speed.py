@@ -70,6 +70,7 @@ class RunCost:
 
 def run_in_child(src: Path, out: Path, train_args: list[str]) -> RunCost:
     """``vias train`` of the code in ``src`` in a fresh process with a fresh critic cache."""
+    out = out.resolve()  # the child runs in ``out``: a relative path would nest
     out.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "PYTHONPATH": str(src), "VIAS_CACHE_DIR": str(out / "cache")}
     log = out / "log.txt"

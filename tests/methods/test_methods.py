@@ -294,3 +294,37 @@ def test_a_run_records_the_vis_updates_it_took(tmp_path, tiny):
     trainer = Trainer(config, tmp_path / "early", quiet=True)
     trainer.run()
     assert trainer.vis_summary["vis_updates_run"] < 4000 * (1 + 2 * 10 / 30)
+
+
+def test_vis_stop_with_a_minimum_improvement_ends_a_slow_plateau():
+    from vias.methods.vis import StopRule
+
+    env = HouseholdEnv("setup-table")
+    tokenizer = Tokenizer(env.vocabulary_words())
+    samples, values = collect(env, 20, np.random.default_rng(0), OracleCritic(), epsilon=0.5)
+    buffer = init_buffer(tokenizer, samples, values)
+
+    class Plateau:  # a held-out loss that keeps falling by 0.5% a check: new bests by a hair
+        def __init__(self):
+            self.loss, self.updates = 1.0, 0
+
+        def init_loss(self, batch):
+            self.loss *= 0.995
+            return self.loss
+
+        def pretrain_step(self, batch):
+            self.updates += 1
+            return {"vis_loss": self.loss}
+
+        def sync_target(self):
+            pass
+
+    strict = pretrain(Plateau(), buffer, 500, 4, np.random.default_rng(1),
+                      stop=StopRule(patience=20, holdout=0.2, check_every=5))
+    assert strict["vis_updates_run"] == 500  # never stops: every check is a new best
+    learner = Plateau()
+    lenient = pretrain(learner, buffer, 500, 4, np.random.default_rng(1),
+                       stop=StopRule(patience=20, holdout=0.2, check_every=5,
+                                     min_improvement=0.02))
+    # 0.5% a check: the best moves every 5th check (2.5% >= 2%), i.e. every 25 updates > 20
+    assert lenient["vis_updates_run"] == 20 and learner.updates == 20

@@ -200,11 +200,17 @@ def init_buffer(tokenizer, samples: list[Sample], values: list[np.ndarray],
 class StopRule:
     """When VIS has learned: the Eq. 3 loss on a held-out slice of D_init (every
     ``round(1 / holdout)``-th observation, never sampled for an update) has not fallen below
-    its best for ``patience`` updates; it is measured every ``check_every`` updates."""
+    its best by more than the share ``min_improvement`` for ``patience`` updates; it is
+    measured every ``check_every`` updates. (A plateau's noise keeps setting new bests by a
+    hair, so without a minimum a strict rule seldom stops.)"""
 
     patience: int
     holdout: float = 0.1
     check_every: int = 25
+    min_improvement: float = 0.0
+
+    def improves(self, loss: float, best: float) -> bool:
+        return loss < best * (1.0 - self.min_improvement)
 
     def split(self, n_observations: int) -> tuple[np.ndarray, np.ndarray]:
         """(rows to train on, held-out rows) of a D_init of ``n_observations``."""
@@ -234,7 +240,7 @@ def pretrain(
     for update in range(updates):
         if held_batch is not None and update % stop.check_every == 0:
             loss = learner.init_loss(held_batch)
-            if loss < best:
+            if stop.improves(loss, best):
                 best, best_at = loss, update
             elif update - best_at >= stop.patience:
                 break

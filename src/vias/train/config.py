@@ -93,6 +93,11 @@ class ShapingConfig:
         "VIS, with vis_patience: updates between two measurements of the held-out loss",
         default=25,
     )
+    vis_min_improvement: float = _help(
+        "VIS, with vis_patience: the relative fall of the held-out loss below its best that "
+        "counts as still learning, in [0, 1)",
+        default=0.0,
+    )
     vis_collect_patience: int | None = _help(
         "VIS: a collection stops when this many steps in a row brought no new observation "
         "(else at its target or after 50 steps per observation); default: never early",
@@ -116,6 +121,9 @@ class ShapingConfig:
         for name in ("vis_patience", "vis_collect_patience"):
             if getattr(self, name) is not None and getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 0.0 <= self.vis_min_improvement < 1.0:
+            raise ValueError("vis_min_improvement must be in [0, 1), got "
+                             f"{self.vis_min_improvement}")
         if not 0 < self.vis_holdout <= 0.5:
             raise ValueError(f"vis_holdout must be in (0, 0.5], got {self.vis_holdout}")
         if self.vis_episode_steps is not None and self.vis_episode_steps < 1:

@@ -343,7 +343,8 @@ class Trainer:
         steps: list[Step] = []
         timer = self.timer
         stop = None if shaping.vis_patience is None else StopRule(
-            shaping.vis_patience, shaping.vis_holdout, shaping.vis_check_every)
+            shaping.vis_patience, shaping.vis_holdout, shaping.vis_check_every,
+            shaping.vis_min_improvement)
         patience = shaping.vis_collect_patience
         with timer.phase("vis_collection"):
             if shaping.demos:

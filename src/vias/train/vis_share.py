@@ -36,7 +36,8 @@ SHAPING_FIELDS = ("vis_observations", "vis_epsilon", "vis_episode_steps", "vis_u
                   "vis_batch", "vis_rounds", "vis_round_observations", "vis_round_epsilon",
                   "demos")
 # in the key only where VIS stops early, so keys made before these fields existed still hold
-STOP_FIELDS = ("vis_patience", "vis_holdout", "vis_check_every", "vis_collect_patience")
+STOP_FIELDS = ("vis_patience", "vis_holdout", "vis_check_every", "vis_min_improvement",
+               "vis_collect_patience")
 
 
 def vis_key(config: RunConfig) -> str:
