@@ -17,7 +17,9 @@ def register(subparsers) -> None:
         "noise 0.05 (not a language model), LLM-greedy as reference (a few minutes on 2 "
         "cores). "
         "Without --quick: the paper's Figure 2 grid (3 tasks x 5 methods x 10 seeds x 20000 "
-        "steps). Reruns skip finished runs and resume interrupted ones.",
+        "steps, 30 evaluation episodes every 1000 steps), with TDQN+VIAS and LLM-greedy "
+        "with oracle:0.05, oracle:0.1 and random beside it, run seed by seed (about 7 "
+        "hours on 2 cores). Reruns skip finished runs and resume interrupted ones.",
     )
     parser.add_argument("--quick", action="store_true", help="the few-minute version")
     parser.add_argument("--out", help="runs folder (default runs/reproduce-quick with "
@@ -39,7 +41,7 @@ def run(args) -> int:
     from vias.experiments.grid import SweepError
     from vias.experiments.report import write_report
     from vias.experiments.reproduce import full_plan, quick_plan
-    from vias.experiments.sweep import format_duration, run_sweep
+    from vias.experiments.sweep import format_duration, merge_summaries, record_sweep, run_sweep
 
     if args.workers is not None and args.workers < 1:
         raise UsageError("--workers must be >= 1")
@@ -48,16 +50,20 @@ def run(args) -> int:
     except SweepError as error:
         raise UsageError(str(error)) from None
     started = time.perf_counter()
-    runs = plan.spec.expand()
-    print(f"reproduce ({plan.description}): {len(runs)} run(s) under {plan.out}", flush=True)
+    slices = plan.slices()
+    total = sum(len(part.expand()) for part in slices)
+    print(f"reproduce ({plan.description}): {total} run(s) under {plan.out}", flush=True)
     command = "vias reproduce" + (" --quick" if args.quick else "") + f" --out {plan.out}"
     if args.critic != "minilm":
         command += f" --critic {args.critic}"
     if args.protocol != PAPER:
         command += f" --protocol {args.protocol}"
-    summary = run_sweep(plan.spec, plan.out, workers=args.workers, backend=args.backend,
-                        address=args.address, progress=printer(args.quiet),
-                        command=plan.spec.command(plan.out))
+    for part in slices:  # the report knows every run the plan expects from the start
+        record_sweep(plan.out, part, part.expand(), part.command(plan.out))
+    summaries = [run_sweep(part, plan.out, workers=args.workers, backend=args.backend,
+                           address=args.address, progress=printer(args.quiet),
+                           command=part.command(plan.out)) for part in slices]
+    summary = merge_summaries(plan.out, summaries, time.perf_counter() - started)
     print(summary.line())
     report = write_report(plan.out, plan.out / "report",
                           command=f"vias report {plan.out} --out {plan.out / 'report'}",

@@ -6,16 +6,20 @@
   alone) as references: a few minutes on 2 cores. A new user sees what the method does
   with a good critic and what the embedded one gives, not the paper's final numbers.
 - full: the paper's Figure 2 grid, 3 tasks x the paper's 5 methods x 10 seeds, 20,000
-  steps, evaluation every 1,000 steps on 10 instances, minilm, plus LLM-greedy.
+  steps, evaluation every 1,000 steps on 30 instances, minilm, plus LLM-greedy; beside it
+  TDQN+VIAS and LLM-greedy with critics of known quality (the planner oracle at noise 0.05
+  and 0.1) and with the random critic (no knowledge at all), on the same seeds.
 
 Both run the paper's protocol (one fixed home per task) unless told ``heldout``.
 
-Both are ordinary sweeps (rerunning skips finished runs and resumes interrupted ones);
-the report goes to ``<out>/report``.
+Both are ordinary sweeps (rerunning skips finished runs and resumes interrupted ones),
+run seed by seed (every part of seed 0, then of seed 1, ...), so a grid stopped after some
+hours holds whole seeds; the report goes to ``<out>/report``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +31,9 @@ QUICK_OUT = "runs/reproduce-quick"
 FULL_OUT = "runs/reproduce"
 QUICK_STEPS = 3000
 QUICK_ORACLE = "oracle:0.05"  # the critic of known quality beside the language model
+# the critics of known quality beside the language model in the full grid
+FULL_REFERENCE_CRITICS = ("oracle:0.05", "oracle:0.1", "random")
+FULL_STEPS = 20_000
 QUICK_OVERRIDES = {
     "eval_every": 500,
     "eval_episodes": 10,
@@ -40,9 +47,19 @@ QUICK_OVERRIDES = {
 
 @dataclass
 class Plan:
-    spec: SweepSpec
+    parts: list[SweepSpec]  # one sweep each, into the same folder
     out: Path
     description: str
+
+    def slices(self) -> list[SweepSpec]:
+        """Every part cut seed by seed, seed-major: seed 0 of every part, then seed 1, ..."""
+        seeds = sorted({seed for part in self.parts for seed in part.seeds})
+        return [dataclasses.replace(part, seeds=[seed])
+                for seed in seeds for part in self.parts if seed in part.seeds]
+
+    def runs(self) -> list:
+        """Every run of the plan, in the order it is run."""
+        return [run for part in self.slices() for run in part.expand()]
 
 
 def quick_plan(out: str | Path | None = None, critic: str = "minilm",
@@ -56,7 +73,7 @@ def quick_plan(out: str | Path | None = None, critic: str = "minilm",
         steps=QUICK_STEPS,
         overrides={**QUICK_OVERRIDES, "protocol": protocol},
     )
-    return Plan(spec, Path(out or QUICK_OUT),
+    return Plan([spec], Path(out or QUICK_OUT),
                 f"quick: TDQN vs TDQN+VIAS on Setup Table ({protocol} protocol), 3 seeds x "
                 f"{QUICK_STEPS} steps, "
                 f"critics {' and '.join(critics)} (the oracle is not a language model), "
@@ -65,14 +82,14 @@ def quick_plan(out: str | Path | None = None, critic: str = "minilm",
 
 def full_plan(out: str | Path | None = None, critic: str = "minilm",
               protocol: str = PAPER) -> Plan:
-    spec = SweepSpec.create(
-        tasks="all",
-        methods=[*PAPER_METHODS, "llm-greedy"],
-        critics=critic,
-        seeds="0-9",
-        steps=20_000,
-        overrides={"eval_every": 1000, "eval_episodes": 10, "protocol": protocol},
-    )
-    return Plan(spec, Path(out or FULL_OUT),
+    overrides = {"eval_every": 1000, "eval_episodes": 30, "protocol": protocol}
+    paper = SweepSpec.create(tasks="all", methods=[*PAPER_METHODS, "llm-greedy"],
+                             critics=critic, seeds="0-9", steps=FULL_STEPS, overrides=overrides)
+    references = [c for c in FULL_REFERENCE_CRITICS if c != critic]
+    known = SweepSpec.create(tasks="all", methods=["tdqn-vias", "llm-greedy"],
+                             critics=references, seeds="0-9", steps=FULL_STEPS,
+                             overrides=overrides)
+    return Plan([paper, known], Path(out or FULL_OUT),
                 f"the paper's grid: 3 tasks x {len(PAPER_METHODS)} methods x 10 seeds x "
-                f"20000 steps, critic {critic}, {protocol} protocol, LLM-greedy as reference")
+                f"{FULL_STEPS} steps, critic {critic}, {protocol} protocol, LLM-greedy as "
+                f"reference; TDQN+VIAS and LLM-greedy with {', '.join(references)} beside it")

@@ -201,6 +201,19 @@ class SweepSummary:
                 f"in {format_duration(self.seconds)}")
 
 
+def merge_summaries(root: Path, summaries: Sequence[SweepSummary], seconds: float
+                    ) -> SweepSummary:
+    """One summary of several sweeps into the same root (a plan run part by part)."""
+    merged = SweepSummary(Path(root), sum(s.total for s in summaries), seconds=seconds)
+    for summary in summaries:
+        merged.skipped += summary.skipped
+        merged.done += summary.done
+        merged.failed.update(summary.failed)
+        merged.elsewhere.update(summary.elsewhere)
+        merged.outcomes.update(summary.outcomes)
+    return merged
+
+
 Progress = Callable[[SweepEvent], None]
 
 
@@ -568,6 +581,7 @@ __all__ = [
     "format_duration",
     "import_ray",
     "init_worker",
+    "merge_summaries",
     "read_log",
     "read_sweep_record",
     "record_sweep",
