@@ -66,7 +66,9 @@ def test_the_key_follows_what_vis_depends_on_and_a_dead_lock_is_taken_over(tmp_p
     early.shaping.vis_patience = 50
     later = tiny(method="tdqn-vis")
     later.shaping.vis_patience, later.shaping.vis_holdout = 50, 0.2
-    assert len({vis_key(base), vis_key(early), vis_key(later)}) == 3
+    lenient = tiny(method="tdqn-vis")
+    lenient.shaping.vis_patience, lenient.shaping.vis_min_improvement = 50, 0.02
+    assert len({vis_key(base), vis_key(early), vis_key(later), vis_key(lenient)}) == 4
 
     share = VisShare(tmp_path, "k")
     dead = multiprocessing.get_context("spawn").Process(target=os.getpid)
@@ -78,6 +80,19 @@ def test_the_key_follows_what_vis_depends_on_and_a_dead_lock_is_taken_over(tmp_p
     payload = dict.fromkeys(SAVED_KEYS, 1)
     share.save(payload)
     assert share.acquire() == payload and not share.lock.exists()
+
+
+def test_every_vis_setting_is_in_the_key():
+    """A VIS setting left out of the key would let two runs share a pre-training that one
+    of them would not have computed."""
+    from dataclasses import fields
+
+    from vias.train.config import ShapingConfig
+    from vias.train.vis_share import SHAPING_FIELDS, STOP_FIELDS
+
+    vis_settings = {f.name for f in fields(ShapingConfig)
+                    if f.name.startswith("vis_") or f.name == "demos"}
+    assert vis_settings == set(SHAPING_FIELDS) | set(STOP_FIELDS)
 
 
 def _other_value(name: str, value):
