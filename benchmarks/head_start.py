@@ -2,7 +2,8 @@
 
     python benchmarks/head_start.py --out runs/head-start --workers 2
 
-Trains, on every task, 3 seeds x 10,000 steps (evaluation every 1,000 steps, 10 episodes):
+Trains, on every task, 3 seeds x 10,000 steps (evaluation every 1,000 steps, 30 episodes:
+``--eval-episodes``; with 10, one seed's point moves by 0.1 and the 0.05 check reads noise):
 TDQN; TDQN+VIS and TDQN+VIAS with the exact planner oracle (``oracle``); TDQN+VIAS with the
 oracle with noise 0.05 (``oracle:0.05``); TDQN+VIS and TDQN+VIAS with the embedded language
 model (``minilm``). The oracle is a stand-in of known quality, not a language model. The
@@ -32,7 +33,7 @@ from vias.experiments.grid import SweepSpec, parse_seeds
 from vias.experiments.sweep import run_sweep
 
 EXACT, NOISY, EMBEDDED = "oracle", "oracle:0.05", "minilm"
-OVERRIDES = {"eval_every": 1000, "eval_episodes": 10}
+OVERRIDES = {"eval_every": 1000, "eval_episodes": 30}
 
 
 # (methods, critic) of each part; TDQN's runs come with the first
@@ -46,10 +47,11 @@ EXACT_PART = (["tdqn-vis", "tdqn-vias"], EXACT)
 
 def sweep_specs(tasks: str, seeds: str, steps: int, with_minilm: bool,
                 with_oracle: bool = True, protocol: str = "heldout", only_exact: bool = False,
-                vis_share: str | None = None) -> list[SweepSpec]:
+                vis_share: str | None = None, eval_episodes: int = OVERRIDES["eval_episodes"]
+                ) -> list[SweepSpec]:
     """One sweep per seed and part, seed-major; the oracle's parts (the checks) first.
     ``only_exact``: VIS and VIAS with the exact oracle alone (the head-start checks)."""
-    overrides = {**OVERRIDES, "protocol": protocol}
+    overrides = {**OVERRIDES, "protocol": protocol, "eval_episodes": eval_episodes}
     if vis_share:
         overrides["vis_share"] = str(Path(vis_share).resolve())
 
@@ -145,6 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--vis-share", default=None,
                         help="a folder of VIS pre-trainings to share (e.g. another benchmark's "
                         "vis-share with the same tasks, critic, seeds and protocol)")
+    parser.add_argument("--eval-episodes", type=int, default=OVERRIDES["eval_episodes"],
+                        help="episodes per evaluation (default %(default)s)")
     parser.add_argument("--report-only", action="store_true", help="print the table only")
     args = parser.parse_args(argv)
     root = Path(args.out)
@@ -153,7 +157,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.error("--no-minilm and --only-minilm leave nothing to run")
         for spec in sweep_specs(args.tasks, args.seeds, args.steps, not args.no_minilm,
                                 with_oracle=not args.only_minilm, protocol=args.protocol,
-                                only_exact=args.only_exact, vis_share=args.vis_share):
+                                only_exact=args.only_exact, vis_share=args.vis_share,
+                                eval_episodes=args.eval_episodes):
             summary = run_sweep(spec, root, workers=args.workers,
                                 progress=lambda event: print(event.line(), flush=True))
             print(summary.line(), flush=True)
