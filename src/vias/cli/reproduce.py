@@ -18,7 +18,7 @@ def register(subparsers) -> None:
         "cores). "
         "Without --quick: the paper's Figure 2 grid (3 tasks x 5 methods x 10 seeds x 20000 "
         "steps, 30 evaluation episodes every 1000 steps), with TDQN+VIAS and LLM-greedy "
-        "with oracle:0.05, oracle:0.1 and random beside it, run seed by seed (about 7 "
+        "with oracle:0.05, oracle:0.1 and random beside it, run seed by seed (about 9 "
         "hours on 2 cores). Reruns skip finished runs and resume interrupted ones.",
     )
     parser.add_argument("--quick", action="store_true", help="the few-minute version")
