@@ -51,8 +51,8 @@ def run(args) -> int:
         raise UsageError(str(error)) from None
     started = time.perf_counter()
     slices = plan.slices()
-    total = sum(len(part.expand()) for part in slices)
-    print(f"reproduce ({plan.description}): {total} run(s) under {plan.out}", flush=True)
+    print(f"reproduce ({plan.description}): {len(plan.runs())} run(s) under {plan.out}",
+          flush=True)
     command = "vias reproduce" + (" --quick" if args.quick else "") + f" --out {plan.out}"
     if args.critic != "minilm":
         command += f" --critic {args.critic}"
