@@ -102,7 +102,9 @@ class AgentConfig:
         "collection (values that are not returns fade); \"constant\": as given",
         "consistency",
     )
-    trust_tolerance: float = _training("residual at which the critic's terms fall to 1/e, > 0", 0.1)
+    trust_tolerance: float = _help(
+        "residual at which the critic's terms (and, with vis_trust, VIS's targets) fall to "
+        "1/e, > 0", 0.1)
     critic_decay: str = _training(
         "how the critic's terms in training fade with the agent's own evidence: "
         "\"constant\", \"visits\" (each (o, a) pair x n0 / (n0 + n(o, a)), n the agent's "

@@ -226,6 +226,21 @@ class TDQNLearner:
         return {"vis_loss": float(loss.detach()), "grad_norm": float(grad_norm)}
 
     @torch.no_grad()
+    def shrink_values(self, prior: float, trust: float) -> None:
+        """Every head value h becomes prior + trust (h - prior), so Q(o, a), a mean of heads,
+        does too: the output layers' weights x trust, their biases moved towards the prior.
+        The ranking of actions in every state is kept exactly. Syncs the target network."""
+        if not 0.0 <= trust <= 1.0:
+            raise ValueError(f"shrink_values: trust must be in [0, 1], got {trust!r}")
+        net = self.online
+        for layer in (net.template_head, net.arg0_head, net.arg1_head):
+            layer.weight.mul_(trust)
+            layer.bias.mul_(trust).add_((1.0 - trust) * prior)
+        if self.averaged is not None:
+            self.averaged.load_state_dict(self.online.state_dict())
+        self.sync_target()
+
+    @torch.no_grad()
     def init_loss(self, init: InitBatch) -> float:
         """Eq. 3 on ``init`` without a step (VIS's held-out loss)."""
         return float(self._init_loss(init.to(self.device)))

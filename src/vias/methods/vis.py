@@ -184,6 +184,12 @@ def critic_consistency(steps: Sequence[Step], values: Mapping[str, np.ndarray],
     return float(np.mean(residuals)) if residuals else float("nan")
 
 
+def consistency_trust(residual: float, tolerance: float) -> float:
+    """How far a critic with Bellman residual ``residual`` is trusted: exp(-(e / tolerance)^2),
+    1 where no residual was measured."""
+    return math.exp(-((residual / tolerance) ** 2)) if math.isfinite(residual) else 1.0
+
+
 def init_buffer(tokenizer, samples: list[Sample], values: list[np.ndarray],
                 buffer: InitBuffer | None = None) -> InitBuffer:
     """D_init = {(o, a, f)}: the answered admissible actions of every collected observation

@@ -78,6 +78,13 @@ class ShapingConfig:
         default=0.2,
     )
     vis_batch: int = _help("VIS: observations per pre-training update", default=64)
+    vis_trust: bool = _help(
+        "VIS: fit prior + trust (f - prior) instead of f, trust = exp(-(e / trust_tolerance)^2) "
+        "from the critic's own Bellman residual e over the collection and prior the fresh "
+        "network's mean value, so values that are not returns move the network only as far "
+        "as they are trusted (false: f as answered, the paper)",
+        default=True,
+    )
     vis_patience: int | None = _help(
         "VIS: a round's pre-training stops when the Eq. 3 loss on a held-out slice of D_init "
         "has not fallen for this many updates (vis_updates stays the cap); default: no "
@@ -133,6 +140,10 @@ class ShapingConfig:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if self.demos is not None and not Path(self.demos).is_file():
             raise ValueError(f"demos file not found: {self.demos}")
+
+
+VIS_FIELDS = tuple(f.name for f in dataclasses.fields(ShapingConfig)
+                   if f.name.startswith("vis_") or f.name == "demos")
 
 
 @dataclass
@@ -215,6 +226,9 @@ class RunConfig:
         data.pop("critic_offline")
         data.pop("critic_cache")
         data.pop("vis_share")
+        if not get_method(self.method).vis:  # what only VIS reads cannot change its results
+            for name in VIS_FIELDS:
+                data["shaping"].pop(name)
         return data
 
     @classmethod
@@ -222,7 +236,8 @@ class RunConfig:
         data = dict(data)
         data.setdefault("protocol", HELDOUT)  # written before protocols existed
         agent = AgentConfig(**data.pop("agent", {}))
-        shaping = ShapingConfig(**data.pop("shaping", {}))
+        shaping = {"vis_trust": False, **data.pop("shaping", {})}  # absent: saved before it
+        shaping = ShapingConfig(**shaping)
         return cls(**data, agent=agent, shaping=shaping)
 
     def to_json(self) -> str:

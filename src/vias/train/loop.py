@@ -41,6 +41,7 @@ from vias.methods.vis import (
     StopRule,
     collect,
     collect_demos,
+    consistency_trust,
     critic_consistency,
     critic_query,
     init_buffer,
@@ -358,6 +359,7 @@ class Trainer:
                 )
             answers = {s.query.observation: v for s, v in zip(samples, values, strict=True)}
             self.init_buffer = init_buffer(self.tokenizer, samples, values)
+        prior = self._mean_fresh_value() if shaping.vis_trust else None
         with timer.phase("vis_updates"):
             summary = pretrain(
                 self.learner, self.init_buffer, shaping.vis_updates, shaping.vis_batch,
@@ -387,6 +389,12 @@ class Trainer:
                            vis_updates_run=summary["vis_updates_run"] + last["vis_updates_run"])
         summary["vis_rounds"] = float(shaping.vis_rounds)
         summary["critic_consistency"] = critic_consistency(steps, answers, self.config.agent.gamma)
+        if prior is not None:  # the fit kept whole, then shrunk as far as the critic is trusted
+            trust = consistency_trust(summary["critic_consistency"],
+                                      self.config.agent.trust_tolerance)
+            self.learner.shrink_values(prior, trust)
+            self.init_buffer.shrink(prior, trust)
+            summary.update(vis_prior=prior, vis_value_trust=trust)
         self.vis_summary = summary
         summary["critic_trust"] = self._critic_trust()
         self._say(
@@ -396,7 +404,18 @@ class Trainer:
             f"{summary['vis_loss_first']:.4f} -> {summary['vis_loss_last']:.4f}; the critic's "
             f"Bellman residual {summary['critic_consistency']:.3f}, so its terms weigh "
             f"x{summary['critic_trust']:.2f} in training"
+            + (f" and its fitted values x{summary['vis_value_trust']:.2f} around "
+               f"{summary['vis_prior']:.3f}" if prior is not None else "")
         )
+
+    def _mean_fresh_value(self) -> float:
+        """The mean Q over D_init's pairs of the network before VIS: what it would start
+        from without a critic."""
+        buffer, values = self.init_buffer, []
+        for start in range(0, len(buffer), 256):
+            values += self.learner.q_values(buffer.obs[start:start + 256],
+                                            buffer.actions[start:start + 256])
+        return float(np.mean(np.concatenate(values)))
 
     def _critic_trust(self) -> float:
         """The factor of the critic's terms in training (lambda, init_weight): 1, faded by the
@@ -404,9 +423,9 @@ class Trainer:
         not returns do not hold the learner back. 1 when no residual was measured (no VIS)."""
         agent = self.config.agent
         residual = (self.vis_summary or {}).get("critic_consistency", float("nan"))
-        if agent.critic_trust == "constant" or not math.isfinite(residual):
+        if agent.critic_trust == "constant":
             return 1.0
-        return math.exp(-((residual / agent.trust_tolerance) ** 2))
+        return consistency_trust(residual, agent.trust_tolerance)
 
     def _greedy_on_q(self, observation: str, info: dict, values) -> int:
         """The pre-trained agent's own greedy choice (the collector of the later VIS rounds)."""

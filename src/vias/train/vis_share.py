@@ -34,7 +34,7 @@ WAIT_SECONDS = 2.0
 MAX_WAIT_SECONDS = 3600.0
 SHAPING_FIELDS = ("vis_observations", "vis_epsilon", "vis_episode_steps", "vis_updates",
                   "vis_batch", "vis_rounds", "vis_round_observations", "vis_round_epsilon",
-                  "demos")
+                  "vis_trust", "demos")
 # in the key only where VIS stops early, so keys made before these fields existed still hold
 STOP_FIELDS = ("vis_patience", "vis_holdout", "vis_check_every", "vis_min_improvement",
                "vis_collect_patience")

@@ -7,6 +7,10 @@ forgotten where training data does not reach (see ``AgentConfig.init_weight``).
 
 A sample is a set of observations with all their answered actions: ``InitBatch`` holds each
 observation once (padded tokens) and the (observation row, action, f) of every pair.
+
+The critic's values are kept as answered; what a batch carries is the target
+``prior + trust (f - prior)`` (``shrink``; by default trust 1, f itself), so that a critic
+whose values are not returns moves the network only as far as it is trusted.
 """
 
 from __future__ import annotations
@@ -46,6 +50,15 @@ class InitBuffer:
         self.obs: list[np.ndarray] = []
         self.actions: list[np.ndarray] = []
         self.values: list[np.ndarray] = []
+        self.prior = 0.0  # the target of a critic trusted not at all
+        self.trust = 1.0
+
+    def shrink(self, prior: float, trust: float) -> None:
+        """Batches from now on carry ``prior + trust (f - prior)`` in place of f."""
+        if not (np.isfinite(prior) and 0.0 <= trust <= 1.0):
+            raise ValueError(f"InitBuffer.shrink: need a finite prior and trust in [0, 1], "
+                             f"got {prior!r} and {trust!r}")
+        self.prior, self.trust = float(prior), float(trust)
 
     def add(self, obs_tokens: np.ndarray, actions: np.ndarray, f: np.ndarray) -> bool:
         """Store the answered actions of one observation (NaN values are dropped).
@@ -76,6 +89,8 @@ class InitBuffer:
         tokens, lengths = pad_sequences([self.obs[r] for r in rows])
         obs_index, actions = _flatten_actions([self.actions[r] for r in rows])
         f = np.concatenate([self.values[r] for r in rows]) if len(rows) else np.zeros(0)
+        if self.trust != 1.0:
+            f = self.prior + self.trust * (f - self.prior)
         return InitBatch(tokens, lengths, obs_index, actions,
                          torch.from_numpy(f.astype(np.float32)))
 
@@ -89,9 +104,11 @@ class InitBuffer:
         return self.batch(rng.choice(len(self.obs), size=size, replace=False))
 
     def state_dict(self) -> dict[str, Any]:
-        return {"obs": self.obs, "actions": self.actions, "values": self.values}
+        return {"obs": self.obs, "actions": self.actions, "values": self.values,
+                "prior": self.prior, "trust": self.trust}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.obs = [_ids(o, 1) for o in state["obs"]]
         self.actions = [_ids(a, 2) for a in state["actions"]]
         self.values = [np.asarray(v, dtype=np.float64) for v in state["values"]]
+        self.shrink(state.get("prior", 0.0), state.get("trust", 1.0))  # absent: saved before
