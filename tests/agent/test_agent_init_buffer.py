@@ -67,3 +67,34 @@ def test_state_dict_round_trip_gives_the_same_samples():
     b = copy.sample(4, np.random.default_rng(9))
     for name in ("obs_tokens", "obs_lengths", "obs_index", "actions", "f"):
         assert torch.equal(getattr(a, name), getattr(b, name))
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), prior=st.floats(-1, 1), trust=st.floats(0, 1))
+def test_a_shrunk_buffer_carries_prior_plus_trust_times_the_answer(seed, prior, trust):
+    buffer, _ = _filled(seed)
+    if not len(buffer):
+        return
+    rows = np.arange(len(buffer))
+    answered = buffer.batch(rows).f.numpy().astype(np.float64)
+    buffer.shrink(prior, trust)
+    np.testing.assert_allclose(buffer.batch(rows).f.numpy(), prior + trust * (answered - prior),
+                               atol=1e-6)
+    copy = InitBuffer()
+    copy.load_state_dict(buffer.state_dict())
+    assert (copy.prior, copy.trust) == (buffer.prior, buffer.trust)
+    np.testing.assert_array_equal(copy.batch(rows).f.numpy(), buffer.batch(rows).f.numpy())
+    assert buffer.values[0] is not None and np.allclose(  # the answers themselves are kept
+        np.concatenate(buffer.values), answered, atol=1e-6)
+
+
+def test_a_state_saved_before_shrinking_existed_loads_unshrunk_and_bad_trust_is_refused():
+    buffer, _ = _filled(3)
+    state = buffer.state_dict()
+    del state["prior"], state["trust"]
+    copy = InitBuffer()
+    copy.load_state_dict(state)
+    assert (copy.prior, copy.trust) == (0.0, 1.0)
+    for prior, trust in ((0.0, 1.5), (0.0, -0.1), (float("nan"), 0.5)):
+        with pytest.raises(ValueError, match="shrink"):
+            buffer.shrink(prior, trust)

@@ -151,6 +151,26 @@ def test_vis_pretraining_lowers_squared_error():
     assert not all(torch.equal(x, y) for x, y in zip(before, params(lrn.target), strict=True))
 
 
+@pytest.mark.parametrize("heads", ["conditioned", "independent"])
+def test_shrinking_the_values_moves_every_q_towards_the_prior_and_keeps_each_ranking(heads):
+    lrn = learner(heads=heads, lr=1e-2, mentions=False)
+    init = _init_buffer(np.random.default_rng(5)).batch(np.arange(4))
+    for _ in range(20):
+        lrn.pretrain_step(init)
+    batch = random_batch(7, n=24)
+    before = q_of(lrn, batch)
+    lrn.shrink_values(prior=0.3, trust=0.25)
+    after = q_of(lrn, batch)
+    torch.testing.assert_close(after, 0.3 + 0.25 * (before - 0.3), atol=1e-5, rtol=1e-5)
+    assert torch.equal(torch.argsort(after), torch.argsort(before))
+    for online, target in zip(params(lrn.online), params(lrn.target), strict=True):
+        assert torch.equal(online, target)
+    lrn.shrink_values(prior=0.3, trust=0.0)
+    torch.testing.assert_close(q_of(lrn, batch), torch.full_like(after, 0.3))
+    with pytest.raises(ValueError, match="trust"):
+        lrn.shrink_values(prior=0.0, trust=1.5)
+
+
 def test_target_synced_every_c_updates():
     lrn = learner(target_sync_every=3)
     batch = random_batch(6)

@@ -10,7 +10,7 @@ from vias.home.env import HouseholdEnv
 from vias.methods import METHODS, PAPER_METHODS, get_method
 from vias.methods.rs import shaped_reward
 from vias.methods.vas import query_interval
-from vias.methods.vis import collect, critic_query, init_buffer, pretrain
+from vias.methods.vis import collect, consistency_trust, critic_query, init_buffer, pretrain
 from vias.train.loop import train
 
 
@@ -207,6 +207,39 @@ def test_a_critic_whose_values_are_not_returns_is_trusted_less(tmp_path, tiny):
     trainer = Trainer(constant, tmp_path / "constant", quiet=True)
     trainer.run()
     assert trainer.vis_summary["critic_trust"] == 1.0
+
+
+def test_vis_trust_shrinks_the_fit_towards_the_fresh_value_by_the_critics_trust(tmp_path, tiny):
+    from vias.train.loop import Trainer
+
+    trainers = {}
+    for trusted in (False, True):
+        config = tiny(method="tdqn-vis", critic="oracle:0.3", steps=0)
+        config.shaping.vis_trust = trusted
+        trainers[trusted] = Trainer(config, tmp_path / str(trusted), quiet=True)
+        trainers[trusted].run()
+    plain, shrunk = trainers[False], trainers[True]
+    summary = shrunk.vis_summary
+    trust, prior = summary["vis_value_trust"], summary["vis_prior"]
+    # the fit averages the critic's noise away: its values are more nearly returns than the
+    # answers, and trusted more than the critic's terms in training
+    assert summary["vis_fitted_consistency"] < summary["critic_consistency"]
+    assert trust == pytest.approx(consistency_trust(summary["vis_fitted_consistency"], 0.1))
+    assert summary["critic_trust"] < trust < 1
+    assert "vis_prior" not in plain.vis_summary
+    buffer = shrunk.init_buffer
+    assert (buffer.prior, buffer.trust) == (prior, trust)
+    # the same fit (the same collection, the same updates), then shrunk: every value of every
+    # D_init observation moves to prior + trust (v - prior), and no ranking changes
+    rows = slice(0, len(buffer))
+    q_plain = plain.learner.q_values(buffer.obs[rows], buffer.actions[rows])
+    q_shrunk = shrunk.learner.q_values(buffer.obs[rows], buffer.actions[rows])
+    for a, b in zip(q_plain, q_shrunk, strict=True):
+        np.testing.assert_allclose(b, prior + trust * (a - prior), atol=1e-5)
+        assert np.argmax(a) == np.argmax(b)
+    np.testing.assert_allclose(buffer.batch(np.arange(len(buffer))).f.numpy(),
+                               prior + trust * (plain.init_buffer.batch(
+                                   np.arange(len(buffer))).f.numpy() - prior), atol=1e-6)
 
 
 class ChainEnv:

@@ -77,3 +77,24 @@ def test_protocol_flags_and_the_protocol_of_older_runs(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["train", "--out", str(out), "--quiet", "--protocol", "fixed"]) == 2
     assert "unknown protocol 'fixed'" in capsys.readouterr().err and not out.exists()
+
+
+def test_vis_fields_are_part_of_a_runs_identity_only_where_it_runs_vis():
+    import json
+
+    for method, counts in (("tdqn", False), ("tdqn-vas", False), ("tdqn-rs", False),
+                           ("llm-greedy", False), ("tdqn-vis", True), ("tdqn-vias", True)):
+        config = RunConfig(method=method)
+        other = dataclasses.replace(config, shaping=dataclasses.replace(
+            config.shaping, vis_trust=False, vis_rounds=5, vis_updates=99))
+        assert (config.identity() != other.identity()) is counts, method
+        if not counts:  # what the method does read still counts
+            changed = dataclasses.replace(config, shaping=dataclasses.replace(
+                config.shaping, rs_eta=0.5), agent=dataclasses.replace(config.agent, lr=0.5))
+            assert config.identity() != changed.identity()
+    # a run saved before vis_trust existed fitted f as it was
+    older = json.loads(RunConfig(method="tdqn-vias").to_json())
+    del older["shaping"]["vis_trust"]
+    assert RunConfig.from_dict(older).shaping.vis_trust is False
+    assert "vis_trust" not in older["shaping"]  # the caller's dict is left as it was
+    assert RunConfig().shaping.vis_trust is True

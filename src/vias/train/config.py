@@ -79,10 +79,12 @@ class ShapingConfig:
     )
     vis_batch: int = _help("VIS: observations per pre-training update", default=64)
     vis_trust: bool = _help(
-        "VIS: fit prior + trust (f - prior) instead of f, trust = exp(-(e / trust_tolerance)^2) "
-        "from the critic's own Bellman residual e over the collection and prior the fresh "
-        "network's mean value, so values that are not returns move the network only as far "
-        "as they are trusted (false: f as answered, the paper)",
+        "VIS: once f is fitted, every fitted value v becomes prior + trust (v - prior) (and "
+        "D_init's targets likewise), trust = exp(-(e / trust_tolerance)^2) from the fitted "
+        "values' own Bellman residual e over the collection (the fit averages noise away, "
+        "not bias), prior the fresh network's mean value: each state's ranking is kept, and "
+        "values that are not returns move the network only as far as they are trusted "
+        "(false: the fit as it is, the paper)",
         default=True,
     )
     vis_patience: int | None = _help(

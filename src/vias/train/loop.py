@@ -358,6 +358,7 @@ class Trainer:
                     shaping.vis_epsilon, steps=steps, patience=patience,
                 )
             answers = {s.query.observation: v for s, v in zip(samples, values, strict=True)}
+            admissible = {s.query.observation: s.admissible_ids for s in samples}
             self.init_buffer = init_buffer(self.tokenizer, samples, values)
         prior = self._mean_fresh_value() if shaping.vis_trust else None
         with timer.phase("vis_updates"):
@@ -378,6 +379,7 @@ class Trainer:
                 )
                 answers.update((s.query.observation, v) for s, v in zip(more, more_values,
                                                                         strict=True))
+                admissible.update((s.query.observation, s.admissible_ids) for s in more)
                 init_buffer(self.tokenizer, more, more_values, self.init_buffer)
             with timer.phase("vis_updates"):
                 last = pretrain(
@@ -389,12 +391,13 @@ class Trainer:
                            vis_updates_run=summary["vis_updates_run"] + last["vis_updates_run"])
         summary["vis_rounds"] = float(shaping.vis_rounds)
         summary["critic_consistency"] = critic_consistency(steps, answers, self.config.agent.gamma)
-        if prior is not None:  # the fit kept whole, then shrunk as far as the critic is trusted
-            trust = consistency_trust(summary["critic_consistency"],
-                                      self.config.agent.trust_tolerance)
+        if prior is not None:  # the fit kept whole, then shrunk as far as it is trusted
+            fitted = critic_consistency(steps, self._fitted_values(admissible),
+                                        self.config.agent.gamma)
+            trust = consistency_trust(fitted, self.config.agent.trust_tolerance)
             self.learner.shrink_values(prior, trust)
             self.init_buffer.shrink(prior, trust)
-            summary.update(vis_prior=prior, vis_value_trust=trust)
+            summary.update(vis_prior=prior, vis_fitted_consistency=fitted, vis_value_trust=trust)
         self.vis_summary = summary
         summary["critic_trust"] = self._critic_trust()
         self._say(
@@ -404,8 +407,9 @@ class Trainer:
             f"{summary['vis_loss_first']:.4f} -> {summary['vis_loss_last']:.4f}; the critic's "
             f"Bellman residual {summary['critic_consistency']:.3f}, so its terms weigh "
             f"x{summary['critic_trust']:.2f} in training"
-            + (f" and its fitted values x{summary['vis_value_trust']:.2f} around "
-               f"{summary['vis_prior']:.3f}" if prior is not None else "")
+            + (f"; the fit's residual {summary['vis_fitted_consistency']:.3f}, so its values "
+               f"shrink x{summary['vis_value_trust']:.2f} around {summary['vis_prior']:.3f}"
+               if prior is not None else "")
         )
 
     def _mean_fresh_value(self) -> float:
@@ -416,6 +420,15 @@ class Trainer:
             values += self.learner.q_values(buffer.obs[start:start + 256],
                                             buffer.actions[start:start + 256])
         return float(np.mean(np.concatenate(values)))
+
+    def _fitted_values(self, admissible: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Q of every admissible action of each collected observation, as VIS fitted it."""
+        names, values = list(admissible), []
+        for start in range(0, len(names), 256):
+            chunk = names[start:start + 256]
+            values += self.learner.q_values([self.tokenizer.encode(o) for o in chunk],
+                                            [admissible[o] for o in chunk])
+        return dict(zip(names, values, strict=True))
 
     def _critic_trust(self) -> float:
         """The factor of the critic's terms in training (lambda, init_weight): 1, faded by the
