@@ -66,7 +66,7 @@ class ShapingConfig:
         "vis_round_observations new observations with the pre-trained agent itself (greedy "
         "on its Q, at random with probability vis_round_epsilon), asks the critic about "
         "them and pre-trains on all of D_init again (1: the paper's single collection)",
-        default=3,
+        default=5,
     )
     vis_round_observations: int = _help(
         "VIS: new observations per later round (each round runs vis_updates x this / "
