@@ -20,19 +20,20 @@ from vias.train.loop import train
 
 COLUMNS = ("success_rate", "mean_return", "mean_length", "loss", "td_loss", "vas_loss",
            "init_loss", "mean_q")
-# repinned when the defaults changed (TD warm-up, TD on the action value, the averaged
-# greedy policy: docs/onset-dip.md); the evaluation now acts on the averaged weights
+# repinned when the defaults changed: TD warm-up, TD on the action value, the averaged greedy
+# policy (docs/onset-dip.md); then VIS's fitted values shrunk by their trust (vis_trust; this
+# short VIS fits poorly, so its values shrink far, mean_q 0.75 -> 0.25; docs/results/vis-trust.md)
 PINNED: list[dict[str, float | None]] = [
     {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0, "loss": None,
      "td_loss": None, "vas_loss": None, "init_loss": None, "mean_q": None},
     {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0,
-     "loss": 0.05583281091486032, "td_loss": 0.01031594263174786,
-     "vas_loss": 0.008544385280961601, "init_loss": 0.013970518439936522,
-     "mean_q": 0.75238914673145},
+     "loss": 0.007241956567248473, "td_loss": 0.0008674559469979543,
+     "vas_loss": 0.08329944484508954, "init_loss": 0.0013020236857790644,
+     "mean_q": 0.24750980047079232},
     {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0,
-     "loss": 0.040766312181949614, "td_loss": 0.00749291071202606,
-     "vas_loss": 0.007401959002017975, "init_loss": 0.010408508526161313,
-     "mean_q": 0.7255703771114349},
+     "loss": 0.00617148732766509, "td_loss": 0.0006553734868066385,
+     "vas_loss": 0.0931969541311264, "init_loss": 0.0009547842654865235,
+     "mean_q": 0.24710050135850906},
 ]
 
 

@@ -8,6 +8,9 @@
 2. Ask the critic for every admissible action of each observation: D_init = {(o, a, f)}.
 3. Minimise (f - Q(o, a))^2 (Eq. 3), then sync the target network. D_init stays with the
    run: the learner may keep Eq. 3 in its loss during training (``AgentConfig.init_weight``).
+4. With ``vis_trust``, shrink what was fitted towards the fresh network's mean value by the
+   fit's trust: ``consistency_trust`` of the fitted values' own Bellman residual
+   (``critic_consistency`` of ``fitted_values``), keeping each state's ranking.
 """
 
 from __future__ import annotations
@@ -188,6 +191,28 @@ def consistency_trust(residual: float, tolerance: float) -> float:
     """How far a critic with Bellman residual ``residual`` is trusted: exp(-(e / tolerance)^2),
     1 where no residual was measured."""
     return math.exp(-((residual / tolerance) ** 2)) if math.isfinite(residual) else 1.0
+
+
+def mean_value(learner, buffer: InitBuffer, chunk: int = 256) -> float:
+    """The learner's mean Q over D_init's pairs (before VIS: where TD would start from
+    without a critic, the prior that ``vis_trust`` shrinks towards)."""
+    values = []
+    for start in range(0, len(buffer), chunk):
+        values += learner.q_values(buffer.obs[start:start + chunk],
+                                   buffer.actions[start:start + chunk])
+    return float(np.mean(np.concatenate(values)))
+
+
+def fitted_values(learner, tokenizer, admissible: Mapping[str, np.ndarray],
+                  chunk: int = 256) -> dict[str, np.ndarray]:
+    """The learner's Q of every admissible action of each observation (``admissible``: its
+    action id triples), in the order of the ids: what VIS fitted, for ``critic_consistency``."""
+    names, values = list(admissible), []
+    for start in range(0, len(names), chunk):
+        part = names[start:start + chunk]
+        values += learner.q_values([tokenizer.encode(o) for o in part],
+                                   [admissible[o] for o in part])
+    return dict(zip(names, values, strict=True))
 
 
 def init_buffer(tokenizer, samples: list[Sample], values: list[np.ndarray],

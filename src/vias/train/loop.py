@@ -44,7 +44,9 @@ from vias.methods.vis import (
     consistency_trust,
     critic_consistency,
     critic_query,
+    fitted_values,
     init_buffer,
+    mean_value,
     pretrain,
 )
 from vias.train import checkpoint as ckpt
@@ -360,7 +362,7 @@ class Trainer:
             answers = {s.query.observation: v for s, v in zip(samples, values, strict=True)}
             admissible = {s.query.observation: s.admissible_ids for s in samples}
             self.init_buffer = init_buffer(self.tokenizer, samples, values)
-        prior = self._mean_fresh_value() if shaping.vis_trust else None
+        prior = mean_value(self.learner, self.init_buffer) if shaping.vis_trust else None
         with timer.phase("vis_updates"):
             summary = pretrain(
                 self.learner, self.init_buffer, shaping.vis_updates, shaping.vis_batch,
@@ -392,8 +394,9 @@ class Trainer:
         summary["vis_rounds"] = float(shaping.vis_rounds)
         summary["critic_consistency"] = critic_consistency(steps, answers, self.config.agent.gamma)
         if prior is not None:  # the fit kept whole, then shrunk as far as it is trusted
-            fitted = critic_consistency(steps, self._fitted_values(admissible),
-                                        self.config.agent.gamma)
+            fitted = critic_consistency(
+                steps, fitted_values(self.learner, self.tokenizer, admissible),
+                self.config.agent.gamma)
             trust = consistency_trust(fitted, self.config.agent.trust_tolerance)
             self.learner.shrink_values(prior, trust)
             self.init_buffer.shrink(prior, trust)
@@ -411,24 +414,6 @@ class Trainer:
                f"shrink x{summary['vis_value_trust']:.2f} around {summary['vis_prior']:.3f}"
                if prior is not None else "")
         )
-
-    def _mean_fresh_value(self) -> float:
-        """The mean Q over D_init's pairs of the network before VIS: what it would start
-        from without a critic."""
-        buffer, values = self.init_buffer, []
-        for start in range(0, len(buffer), 256):
-            values += self.learner.q_values(buffer.obs[start:start + 256],
-                                            buffer.actions[start:start + 256])
-        return float(np.mean(np.concatenate(values)))
-
-    def _fitted_values(self, admissible: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Q of every admissible action of each collected observation, as VIS fitted it."""
-        names, values = list(admissible), []
-        for start in range(0, len(names), 256):
-            chunk = names[start:start + 256]
-            values += self.learner.q_values([self.tokenizer.encode(o) for o in chunk],
-                                            [admissible[o] for o in chunk])
-        return dict(zip(names, values, strict=True))
 
     def _critic_trust(self) -> float:
         """The factor of the critic's terms in training (lambda, init_weight): 1, faded by the
