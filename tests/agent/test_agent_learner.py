@@ -171,6 +171,45 @@ def test_shrinking_the_values_moves_every_q_towards_the_prior_and_keeps_each_ran
         lrn.shrink_values(prior=0.0, trust=1.5)
 
 
+@pytest.mark.parametrize("policy_averaging", [0.0, 0.01])
+def test_the_iterate_average_of_vis_is_the_polyak_average_of_the_weights_after_each_step(
+        policy_averaging):
+    init = _init_buffer(np.random.default_rng(5)).batch(np.arange(4))
+    lrn = learner(lr=1e-2, policy_averaging=policy_averaging)
+    tau, steps = 0.2, []
+    for _ in range(6):
+        lrn.pretrain_step(init, averaging=tau)
+        steps.append([p.numpy().astype(np.float64) for p in params(lrn.online)])
+    expected = steps[0]  # a_1 = w_1, a_k = a_(k-1) + tau (w_k - a_(k-1))
+    for weights in steps[1:]:
+        expected = [a + tau * (w - a) for a, w in zip(expected, weights, strict=True)]
+    for got, want in zip(params(lrn.iterate_average), expected, strict=True):
+        np.testing.assert_allclose(got.numpy(), want, rtol=1e-5, atol=1e-6)
+    last = params(lrn.online)
+    assert not all(torch.equal(a, w) for a, w in zip(params(lrn.iterate_average), last,
+                                                     strict=True))
+    average = params(lrn.iterate_average)
+    lrn.finish_pretraining()
+    assert lrn.iterate_average is None
+    networks = [lrn.online, lrn.target] + ([lrn.averaged] if policy_averaging else [])
+    for network in networks:  # training, its target and the greedy policy start from it
+        for got, want in zip(params(network), average, strict=True):
+            assert torch.equal(got, want)
+
+
+def test_without_averaging_vis_ends_with_its_last_weights():
+    init = _init_buffer(np.random.default_rng(5)).batch(np.arange(4))
+    lrn = learner(lr=1e-2)
+    for _ in range(3):
+        lrn.pretrain_step(init)
+    assert lrn.iterate_average is None
+    last = params(lrn.online)
+    lrn.finish_pretraining()
+    for network in (lrn.online, lrn.target):
+        for got, want in zip(params(network), last, strict=True):
+            assert torch.equal(got, want)
+
+
 def test_target_synced_every_c_updates():
     lrn = learner(target_sync_every=3)
     batch = random_batch(6)

@@ -242,6 +242,36 @@ def test_vis_trust_shrinks_the_fit_towards_the_fresh_value_by_the_critics_trust(
                                    np.arange(len(buffer))).f.numpy() - prior), atol=1e-6)
 
 
+def test_vis_averaging_ends_vis_with_the_average_of_its_weights(tmp_path, tiny):
+    """tau 1 averages nothing: the same run as without it, bit for bit; a smaller tau ends
+    VIS elsewhere, the same collection and fit but averaged weights."""
+    from vias.train.loop import Trainer
+
+    trainers = {}
+    for tau in (0.0, 1.0, 0.05):
+        config = tiny(method="tdqn-vis", critic="oracle", steps=0)
+        config.shaping.vis_averaging = tau
+        trainers[tau] = Trainer(config, tmp_path / str(tau), quiet=True)
+        trainers[tau].run()
+
+    def weights(trainer):
+        return [p.detach() for p in trainer.learner.online.parameters()]
+
+    for a, b in zip(weights(trainers[0.0]), weights(trainers[1.0]), strict=True):
+        assert torch.equal(a, b)
+    timing = {"wall_time": 0, "cpu_seconds": 0}
+    assert trainers[0.0].rows[0] | timing == trainers[1.0].rows[0] | timing
+    assert not all(torch.equal(a, b) for a, b in zip(weights(trainers[0.0]),
+                                                     weights(trainers[0.05]), strict=True))
+    averaged, plain = trainers[0.05].init_buffer.obs, trainers[0.0].init_buffer.obs
+    assert len(averaged) == len(plain)  # the same D_init: the collectors did not change
+    assert all(np.array_equal(a, b) for a, b in zip(averaged, plain, strict=True))
+    wrong = tiny(method="tdqn-vis")
+    wrong.shaping.vis_averaging = 1.5
+    with pytest.raises(ValueError, match="vis_averaging"):
+        wrong.validate()
+
+
 class ChainEnv:
     """A small text env: a chain of ``size`` rooms, walk forward or back; nothing else."""
 

@@ -69,6 +69,9 @@ def test_the_key_follows_what_vis_depends_on_and_a_dead_lock_is_taken_over(tmp_p
     lenient = tiny(method="tdqn-vis")
     lenient.shaping.vis_patience, lenient.shaping.vis_min_improvement = 50, 0.02
     assert len({vis_key(base), vis_key(early), vis_key(later), vis_key(lenient)}) == 4
+    averaged, slower = tiny(method="tdqn-vis"), tiny(method="tdqn-vis")
+    averaged.shaping.vis_averaging, slower.shaping.vis_averaging = 0.01, 0.002
+    assert len({vis_key(base), vis_key(averaged), vis_key(slower)}) == 3
 
     share = VisShare(tmp_path, "k")
     dead = multiprocessing.get_context("spawn").Process(target=os.getpid)
@@ -88,11 +91,11 @@ def test_every_vis_setting_is_in_the_key():
     from dataclasses import fields
 
     from vias.train.config import ShapingConfig
-    from vias.train.vis_share import SHAPING_FIELDS, STOP_FIELDS
+    from vias.train.vis_share import AVERAGING_FIELDS, SHAPING_FIELDS, STOP_FIELDS
 
     vis_settings = {f.name for f in fields(ShapingConfig)
                     if f.name.startswith("vis_") or f.name == "demos"}
-    assert vis_settings == set(SHAPING_FIELDS) | set(STOP_FIELDS)
+    assert vis_settings == set(SHAPING_FIELDS) | set(STOP_FIELDS) | set(AVERAGING_FIELDS)
 
 
 def _other_value(name: str, value):

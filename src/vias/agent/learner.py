@@ -85,6 +85,9 @@ class TDQNLearner:
         self.optimizer = _adam(self.online.parameters(), config.lr)
         self.n_updates = 0
         self.n_pretrain_steps = 0
+        # Polyak average of the online weights over VIS's updates (pretrain_step's
+        # ``averaging``), until finish_pretraining() puts it in place
+        self.iterate_average: TDQNNetwork | None = None
         # target-network heads of distinct o' (key: token bytes), valid until the next sync
         self._target_cache: dict[bytes, torch.Tensor] = {}
 
@@ -215,15 +218,36 @@ class TDQNLearner:
         out["td_errors"] = abs_td.cpu().numpy()
         return out
 
-    def pretrain_step(self, init: InitBatch) -> dict[str, float]:
+    def pretrain_step(self, init: InitBatch, averaging: float = 0.0) -> dict[str, float]:
         """One VIS step (Eq. 3) on a sample of D_init: minimise (f - Q(o, a))^2.
-        Call ``sync_target()`` after pre-training."""
+
+        With ``averaging`` (tau > 0), ``iterate_average`` moves tau of the way to the new
+        weights (the first step's weights start it). Call ``finish_pretraining()`` (or
+        ``sync_target()``) after pre-training."""
         loss = self._init_loss(init.to(self.device))
         grad_norm = self._step(loss)
+        if averaging > 0:
+            if self.iterate_average is None:
+                self.iterate_average = copy.deepcopy(self.online).requires_grad_(False)
+            else:  # average <- average + tau (online - average)
+                with torch.no_grad():
+                    torch._foreach_lerp_(list(self.iterate_average.parameters()),
+                                         list(self.online.parameters()), averaging)
         if self.averaged is not None:  # training starts from the pre-trained weights
             self.averaged.load_state_dict(self.online.state_dict())
         self.n_pretrain_steps += 1
         return {"vis_loss": float(loss.detach()), "grad_norm": float(grad_norm)}
+
+    @torch.no_grad()
+    def finish_pretraining(self) -> None:
+        """The end of VIS: the online weights become the iterate average where one was kept
+        (the policy's average and the target network follow them)."""
+        if self.iterate_average is not None:
+            self.online.load_state_dict(self.iterate_average.state_dict())
+            self.iterate_average = None
+            if self.averaged is not None:
+                self.averaged.load_state_dict(self.online.state_dict())
+        self.sync_target()
 
     @torch.no_grad()
     def shrink_values(self, prior: float, trust: float) -> None:

@@ -259,9 +259,12 @@ def pretrain(
     rng: np.random.Generator,
     on_update: Callable[[int, float], None] | None = None,
     stop: StopRule | None = None,
+    averaging: float = 0.0,
 ) -> dict[str, float]:
     """Eq. 3 over D_init, ``updates`` updates or, with ``stop``, until the held-out loss
-    stops falling; returns the loss before and after pre-training and the updates run."""
+    stops falling; returns the loss before and after pre-training and the updates run.
+    ``averaging``: tau of the learner's average of the weights over the updates (it goes on
+    across calls, until ``learner.finish_pretraining()``)."""
     first = last = float("nan")
     train_rows, held = (None, None) if stop is None else stop.split(len(buffer))
     if held is not None and (not len(held) or not len(train_rows)):
@@ -280,7 +283,7 @@ def pretrain(
         else:
             size = min(batch_observations, len(train_rows))
             sample = buffer.batch(rng.choice(train_rows, size=size, replace=False))
-        loss = learner.pretrain_step(sample)["vis_loss"]
+        loss = learner.pretrain_step(sample, averaging)["vis_loss"]
         first = loss if update == 0 else first
         last = loss
         run += 1

@@ -87,6 +87,13 @@ class ShapingConfig:
         "(false: the fit as it is, the paper)",
         default=True,
     )
+    vis_averaging: float = _help(
+        "VIS: tau of a Polyak average of the weights over all of VIS's updates, which VIS "
+        "ends with (the greedy policy at step 0 and training start from it; the later "
+        "rounds still collect with the latest weights), in [0, 1] (0: the last update's "
+        "weights, as the paper)",
+        default=0.0,
+    )
     vis_patience: int | None = _help(
         "VIS: a round's pre-training stops when the Eq. 3 loss on a held-out slice of D_init "
         "has not fallen for this many updates (vis_updates stays the cap); default: no "
@@ -133,6 +140,8 @@ class ShapingConfig:
         if not 0.0 <= self.vis_min_improvement < 1.0:
             raise ValueError("vis_min_improvement must be in [0, 1), got "
                              f"{self.vis_min_improvement}")
+        if not 0.0 <= self.vis_averaging <= 1.0:
+            raise ValueError(f"vis_averaging must be in [0, 1], got {self.vis_averaging}")
         if not 0 < self.vis_holdout <= 0.5:
             raise ValueError(f"vis_holdout must be in (0, 0.5], got {self.vis_holdout}")
         if self.vis_episode_steps is not None and self.vis_episode_steps < 1:

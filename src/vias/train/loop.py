@@ -366,7 +366,7 @@ class Trainer:
         with timer.phase("vis_updates"):
             summary = pretrain(
                 self.learner, self.init_buffer, shaping.vis_updates, shaping.vis_batch,
-                self.vis_rng, stop=stop,
+                self.vis_rng, stop=stop, averaging=shaping.vis_averaging,
             )
         round_updates = max(
             1, round(shaping.vis_updates * shaping.vis_round_observations
@@ -386,11 +386,12 @@ class Trainer:
             with timer.phase("vis_updates"):
                 last = pretrain(
                     self.learner, self.init_buffer, round_updates, shaping.vis_batch,
-                    self.vis_rng, stop=stop,
+                    self.vis_rng, stop=stop, averaging=shaping.vis_averaging,
                 )
             summary.update(vis_loss_last=last["vis_loss_last"], vis_pairs=last["vis_pairs"],
                            vis_observations=last["vis_observations"],
                            vis_updates_run=summary["vis_updates_run"] + last["vis_updates_run"])
+        self.learner.finish_pretraining()  # the average of the weights, with vis_averaging
         summary["vis_rounds"] = float(shaping.vis_rounds)
         summary["critic_consistency"] = critic_consistency(steps, answers, self.config.agent.gamma)
         if prior is not None:  # the fit kept whole, then shrunk as far as it is trusted

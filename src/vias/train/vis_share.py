@@ -38,6 +38,7 @@ SHAPING_FIELDS = ("vis_observations", "vis_epsilon", "vis_episode_steps", "vis_u
 # in the key only where VIS stops early, so keys made before these fields existed still hold
 STOP_FIELDS = ("vis_patience", "vis_holdout", "vis_check_every", "vis_min_improvement",
                "vis_collect_patience")
+AVERAGING_FIELDS = ("vis_averaging",)  # in the key only where VIS averages its weights
 
 
 def vis_key(config: RunConfig) -> str:
@@ -57,7 +58,8 @@ def vis_key(config: RunConfig) -> str:
         "agent": {name: value for name, value in config.agent.to_dict().items()
                   if name not in training_only_fields()},
         "shaping": {name: getattr(shaping, name) for name in SHAPING_FIELDS + (
-            STOP_FIELDS if shaping.vis_patience or shaping.vis_collect_patience else ())},
+            STOP_FIELDS if shaping.vis_patience or shaping.vis_collect_patience else ()) + (
+            AVERAGING_FIELDS if shaping.vis_averaging else ())},
         "demos_sha256": hashlib.sha256(demos).hexdigest(),
     }
     text = json.dumps(payload, sort_keys=True, default=str)
