@@ -91,7 +91,7 @@ def trace(task: str, seed: int, critic: str, every: int, episodes: int, protocol
                            "avg": avg.success_rate, "loss": loss,
                            "top1": _top1(trainer.learner, trainer.init_buffer)})
 
-        def traced(learner, buffer, updates, batch, rng, on_update=None, stop=None):
+        def traced(learner, buffer, updates, batch, rng, on_update=None, **options):
             rounds["index"] += 1
 
             def hook(update: int, loss: float) -> None:
@@ -105,7 +105,7 @@ def trace(task: str, seed: int, critic: str, every: int, episodes: int, protocol
                 if (update + 1) % every == 0 or update + 1 == updates:
                     measure(update, loss)
 
-            summary = original(learner, buffer, updates, batch, rng, on_update=hook, stop=stop)
+            summary = original(learner, buffer, updates, batch, rng, on_update=hook, **options)
             rounds["offset"] += int(summary["vis_updates_run"])
             return summary
 

@@ -326,10 +326,10 @@ def test_vis_stops_when_the_held_out_loss_stops_falling():
     trained_on = []
     step = learner.pretrain_step
 
-    def spy(init):
+    def spy(init, averaging=0.0):
         trained_on.extend(bytes(t[:n].numpy().tobytes()) for t, n in
                           zip(init.obs_tokens, init.obs_lengths, strict=True))
-        return step(init)
+        return step(init, averaging)
 
     learner.pretrain_step = spy
     before = learner.init_loss(buffer.batch(held))
@@ -375,7 +375,7 @@ def test_vis_stop_with_a_minimum_improvement_ends_a_slow_plateau():
             self.loss *= 0.995
             return self.loss
 
-        def pretrain_step(self, batch):
+        def pretrain_step(self, batch, averaging=0.0):
             self.updates += 1
             return {"vis_loss": self.loss}
 
