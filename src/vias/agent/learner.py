@@ -180,10 +180,8 @@ class TDQNLearner:
             )
             loss = loss + cfg.validity_loss_weight * validity
         grad_norm = self._step(loss, self._td_learning_rate())
-        if self.averaged is not None:  # averaged <- averaged + tau (online - averaged)
-            with torch.no_grad():
-                torch._foreach_lerp_(list(self.averaged.parameters()),
-                                     list(self.online.parameters()), cfg.policy_averaging)
+        if self.averaged is not None:
+            _move_towards(self.averaged, self.online, cfg.policy_averaging)
         self.n_updates += 1
         if self.n_updates % cfg.target_sync_every == 0:
             self.sync_target()
@@ -229,10 +227,8 @@ class TDQNLearner:
         if averaging > 0:
             if self.iterate_average is None:
                 self.iterate_average = copy.deepcopy(self.online).requires_grad_(False)
-            else:  # average <- average + tau (online - average)
-                with torch.no_grad():
-                    torch._foreach_lerp_(list(self.iterate_average.parameters()),
-                                         list(self.online.parameters()), averaging)
+            else:
+                _move_towards(self.iterate_average, self.online, averaging)
         if self.averaged is not None:  # training starts from the pre-trained weights
             self.averaged.load_state_dict(self.online.state_dict())
         self.n_pretrain_steps += 1
@@ -376,3 +372,9 @@ def _adam(params, lr: float) -> torch.optim.Adam:
         return torch.optim.Adam(params, lr=lr, fused=True)
     except (RuntimeError, TypeError):
         return torch.optim.Adam(params, lr=lr)
+
+
+@torch.no_grad()
+def _move_towards(average: torch.nn.Module, online: torch.nn.Module, tau: float) -> None:
+    """A Polyak step: average <- average + tau (online - average), parameter by parameter."""
+    torch._foreach_lerp_(list(average.parameters()), list(online.parameters()), tau)
