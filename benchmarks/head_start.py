@@ -1,6 +1,6 @@
 """Does VIAS keep what a good critic gives it? The acceptance table of the head start.
 
-    python benchmarks/head_start.py --out runs/head-start --workers 2
+    python benchmarks/head_start.py --out runs/head-start --workers 2 [--set FIELD=VALUE ...]
 
 Trains, on every task, 3 seeds x 10,000 steps (evaluation every 1,000 steps, 30 episodes:
 ``--eval-episodes``; with 10, one seed's point moves by 0.1 and the 0.05 check reads noise):
@@ -9,7 +9,8 @@ oracle with noise 0.05 (``oracle:0.05``); TDQN+VIS and TDQN+VIAS with the embedd
 model (``minilm``). The oracle is a stand-in of known quality, not a language model. The
 runs are ordinary sweeps into one folder, seed after seed (all runs of seed 0 first, so an
 interrupted benchmark has whole seeds; minilm's runs after the oracle's): a rerun skips the
-finished runs and resumes the others.
+finished runs and resumes the others. ``--set`` gives every run a config field (as ``vias
+sweep --set``), to measure a candidate default before it becomes one.
 
 Printed per task: the mean curve's success at step 0, its lowest point after step 0 and
 the largest drop below step 0, the final success (mean +- std over seeds), steps to 0.9
@@ -27,6 +28,8 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+
+import yaml
 
 from vias.experiments.analysis import Aggregate, group_runs, ratio_to_tdqn, scan_runs
 from vias.experiments.grid import SweepSpec, parse_seeds
@@ -47,11 +50,13 @@ EXACT_PART = (["tdqn-vis", "tdqn-vias"], EXACT)
 
 def sweep_specs(tasks: str, seeds: str, steps: int, with_minilm: bool,
                 with_oracle: bool = True, protocol: str = "heldout", only_exact: bool = False,
-                vis_share: str | None = None, eval_episodes: int = OVERRIDES["eval_episodes"]
-                ) -> list[SweepSpec]:
+                vis_share: str | None = None, eval_episodes: int = OVERRIDES["eval_episodes"],
+                extra: dict | None = None) -> list[SweepSpec]:
     """One sweep per seed and part, seed-major; the oracle's parts (the checks) first.
-    ``only_exact``: VIS and VIAS with the exact oracle alone (the head-start checks)."""
-    overrides = {**OVERRIDES, "protocol": protocol, "eval_episodes": eval_episodes}
+    ``only_exact``: VIS and VIAS with the exact oracle alone (the head-start checks);
+    ``extra``: more config fields for every run (a candidate default, measured first)."""
+    overrides = {**OVERRIDES, "protocol": protocol, "eval_episodes": eval_episodes,
+                 **(extra or {})}
     if vis_share:
         overrides["vis_share"] = str(Path(vis_share).resolve())
 
@@ -62,6 +67,14 @@ def sweep_specs(tasks: str, seeds: str, steps: int, with_minilm: bool,
     if only_exact:
         return specs([EXACT_PART])
     return (specs(PARTS) if with_oracle else []) + (specs([EMBEDDED_PART]) if with_minilm else [])
+
+
+def parse_assignment(text: str) -> tuple[str, object]:
+    """``FIELD=VALUE`` -> (field, value read as YAML: 0.01 a float, true a bool)."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise SystemExit(f"head_start.py: expected --set FIELD=VALUE, got {text!r}")
+    return name.strip(), yaml.safe_load(value) if value.strip() else ""
 
 
 def _fmt(value: float | None, digits: int = 2) -> str:
@@ -149,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
                         "vis-share with the same tasks, critic, seeds and protocol)")
     parser.add_argument("--eval-episodes", type=int, default=OVERRIDES["eval_episodes"],
                         help="episodes per evaluation (default %(default)s)")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="a config field for every run (repeatable), as vias sweep --set")
     parser.add_argument("--report-only", action="store_true", help="print the table only")
     args = parser.parse_args(argv)
     root = Path(args.out)
@@ -158,7 +173,8 @@ def main(argv: list[str] | None = None) -> int:
         for spec in sweep_specs(args.tasks, args.seeds, args.steps, not args.no_minilm,
                                 with_oracle=not args.only_minilm, protocol=args.protocol,
                                 only_exact=args.only_exact, vis_share=args.vis_share,
-                                eval_episodes=args.eval_episodes):
+                                eval_episodes=args.eval_episodes,
+                                extra=dict(parse_assignment(text) for text in args.set)):
             summary = run_sweep(spec, root, workers=args.workers,
                                 progress=lambda event: print(event.line(), flush=True))
             print(summary.line(), flush=True)
