@@ -96,12 +96,14 @@ def trace(task: str, seed: int, critic: str, every: int, episodes: int, protocol
 
             def hook(update: int, loss: float) -> None:
                 net = averaged.get("net")
+                averaged["steps"] = averaged.get("steps", 0) + 1
                 if net is None:
                     averaged["net"] = copy.deepcopy(learner.online).requires_grad_(False)
-                else:
+                else:  # as --vis-averaging: the mean of the first 1 / tau, then Polyak
                     with torch.no_grad():
                         torch._foreach_lerp_(list(net.parameters()),
-                                             list(learner.online.parameters()), tau)
+                                             list(learner.online.parameters()),
+                                             max(tau, 1.0 / averaged["steps"]))
                 if (update + 1) % every == 0 or update + 1 == updates:
                     measure(update, loss)
 
@@ -136,8 +138,8 @@ def main() -> None:
     parser.add_argument("--protocol", default="paper", choices=["paper", "heldout"])
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--tau", type=float, default=0.01,
-                        help="the averaged weights move tau of the way to the online ones "
-                        "after each update")
+                        help="the averaged weights move max(tau, 1 / n) of the way to the "
+                        "online ones after the n-th update (as --vis-averaging)")
     parser.add_argument("flags", nargs="*", help="after --: more `vias train` flags")
     args = parser.parse_args()
     if args.every < 1:

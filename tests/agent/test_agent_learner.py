@@ -172,17 +172,22 @@ def test_shrinking_the_values_moves_every_q_towards_the_prior_and_keeps_each_ran
 
 
 @pytest.mark.parametrize("policy_averaging", [0.0, 0.01])
-def test_the_iterate_average_of_vis_is_the_polyak_average_of_the_weights_after_each_step(
+def test_the_iterate_average_of_vis_is_the_mean_then_the_polyak_average_of_the_weights(
         policy_averaging):
     init = _init_buffer(np.random.default_rng(5)).batch(np.arange(4))
     lrn = learner(lr=1e-2, policy_averaging=policy_averaging)
     tau, steps = 0.2, []
-    for _ in range(6):
+    for k in range(1, 8):
         lrn.pretrain_step(init, averaging=tau)
         steps.append([p.numpy().astype(np.float64) for p in params(lrn.online)])
-    expected = steps[0]  # a_1 = w_1, a_k = a_(k-1) + tau (w_k - a_(k-1))
-    for weights in steps[1:]:
-        expected = [a + tau * (w - a) for a, w in zip(expected, weights, strict=True)]
+        if k == 5:  # the first 1 / tau steps: their plain mean
+            mean = [np.mean(layer, axis=0) for layer in zip(*steps, strict=True)]
+            for got, want in zip(params(lrn.iterate_average), mean, strict=True):
+                np.testing.assert_allclose(got.numpy(), want, rtol=1e-5, atol=1e-6)
+    expected = steps[0]  # a_1 = w_1, a_k = a_(k-1) + max(tau, 1 / k) (w_k - a_(k-1))
+    for k, weights in enumerate(steps[1:], start=2):
+        rate = max(tau, 1 / k)
+        expected = [a + rate * (w - a) for a, w in zip(expected, weights, strict=True)]
     for got, want in zip(params(lrn.iterate_average), expected, strict=True):
         np.testing.assert_allclose(got.numpy(), want, rtol=1e-5, atol=1e-6)
     last = params(lrn.online)

@@ -88,6 +88,7 @@ class TDQNLearner:
         # Polyak average of the online weights over VIS's updates (pretrain_step's
         # ``averaging``), until finish_pretraining() puts it in place
         self.iterate_average: TDQNNetwork | None = None
+        self._averaged_steps = 0
         # target-network heads of distinct o' (key: token bytes), valid until the next sync
         self._target_cache: dict[bytes, torch.Tensor] = {}
 
@@ -219,16 +220,20 @@ class TDQNLearner:
     def pretrain_step(self, init: InitBatch, averaging: float = 0.0) -> dict[str, float]:
         """One VIS step (Eq. 3) on a sample of D_init: minimise (f - Q(o, a))^2.
 
-        With ``averaging`` (tau > 0), ``iterate_average`` moves tau of the way to the new
-        weights (the first step's weights start it). Call ``finish_pretraining()`` (or
-        ``sync_target()``) after pre-training."""
+        With ``averaging`` (tau > 0), ``iterate_average`` moves max(tau, 1 / n) of the way
+        to the weights of the n-th averaged step: the plain mean of the first 1 / tau steps,
+        then a Polyak average, so a short pre-training is not averaged with the first
+        step's weights. Call ``finish_pretraining()`` (or ``sync_target()``) after it."""
         loss = self._init_loss(init.to(self.device))
         grad_norm = self._step(loss)
         if averaging > 0:
             if self.iterate_average is None:
                 self.iterate_average = copy.deepcopy(self.online).requires_grad_(False)
+                self._averaged_steps = 1
             else:
-                _move_towards(self.iterate_average, self.online, averaging)
+                self._averaged_steps += 1
+                _move_towards(self.iterate_average, self.online,
+                              max(averaging, 1.0 / self._averaged_steps))
         if self.averaged is not None:  # training starts from the pre-trained weights
             self.averaged.load_state_dict(self.online.state_dict())
         self.n_pretrain_steps += 1

@@ -88,10 +88,10 @@ class ShapingConfig:
         default=True,
     )
     vis_averaging: float = _help(
-        "VIS: tau of a Polyak average of the weights over all of VIS's updates, which VIS "
-        "ends with (the greedy policy at step 0 and training start from it; the later "
-        "rounds still collect with the latest weights), in [0, 1] (0: the last update's "
-        "weights, as the paper)",
+        "VIS: tau of a Polyak average of the weights over all of VIS's updates (the plain "
+        "mean of the first 1 / tau), which VIS ends with (the greedy policy at step 0 and "
+        "training start from it; the later rounds still collect with the latest weights), "
+        "in [0, 1] (0: the last update's weights, as the paper)",
         default=0.0,
     )
     vis_patience: int | None = _help(
