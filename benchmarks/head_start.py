@@ -29,8 +29,7 @@ import argparse
 import sys
 from pathlib import Path
 
-import yaml
-
+from vias.cli.sweep import parse_assignment, parse_value
 from vias.experiments.analysis import Aggregate, group_runs, ratio_to_tdqn, scan_runs
 from vias.experiments.grid import SweepSpec, parse_seeds
 from vias.experiments.sweep import run_sweep
@@ -67,14 +66,6 @@ def sweep_specs(tasks: str, seeds: str, steps: int, with_minilm: bool,
     if only_exact:
         return specs([EXACT_PART])
     return (specs(PARTS) if with_oracle else []) + (specs([EMBEDDED_PART]) if with_minilm else [])
-
-
-def parse_assignment(text: str) -> tuple[str, object]:
-    """``FIELD=VALUE`` -> (field, value read as YAML: 0.01 a float, true a bool)."""
-    name, sep, value = text.partition("=")
-    if not sep or not name.strip():
-        raise SystemExit(f"head_start.py: expected --set FIELD=VALUE, got {text!r}")
-    return name.strip(), yaml.safe_load(value) if value.strip() else ""
 
 
 def _fmt(value: float | None, digits: int = 2) -> str:
@@ -174,7 +165,8 @@ def main(argv: list[str] | None = None) -> int:
                                 with_oracle=not args.only_minilm, protocol=args.protocol,
                                 only_exact=args.only_exact, vis_share=args.vis_share,
                                 eval_episodes=args.eval_episodes,
-                                extra=dict(parse_assignment(text) for text in args.set)):
+                                extra={name: parse_value(value) for name, value in
+                                       map(parse_assignment, args.set)}):
             summary = run_sweep(spec, root, workers=args.workers,
                                 progress=lambda event: print(event.line(), flush=True))
             print(summary.line(), flush=True)
