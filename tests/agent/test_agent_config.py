@@ -20,6 +20,8 @@ from vias.agent.replay import PrioritizedReplay, RewardSplitReplay, UniformRepla
         ("target_sync_every", 0, ">= 1"),
         ("grad_clip_norm", -1.0, "> 0"),
         ("temperature", -1.0, ">= 0"),
+        ("greedy_episode_every", -1, ">= 0"),
+        ("greedy_episode_every", 0.5, "integer"),
         ("per_alpha", 1.2, "[0, 1]"),
         ("per_beta_start", -0.5, "[0, 1]"),
         ("buffer_size", 0, ">= 1"),

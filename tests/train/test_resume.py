@@ -30,18 +30,23 @@ def test_other_seed_other_metrics(tmp_path, tiny):
     assert comparable(tmp_path / "a") != comparable(tmp_path / "b")
 
 
-@pytest.mark.parametrize("critic_decay", ["constant", "visits"])
-def test_resume_after_sigkill_gives_the_same_metrics(tmp_path, tiny, critic_decay):
-    # "visits": the agent's own counts n(o, a), which weigh the critic, are in the checkpoint
+@pytest.mark.parametrize(("critic_decay", "greedy_every"),
+                         [("constant", 0), ("visits", 0), ("visits", 3)])
+def test_resume_after_sigkill_gives_the_same_metrics(tmp_path, tiny, critic_decay,
+                                                     greedy_every):
+    # "visits": the agent's own counts n(o, a), which weigh the critic, are in the checkpoint;
+    # greedy episodes: a run killed inside one goes on acting greedily
     config = tiny(
         method="tdqn-vias", critic="oracle:0.1", steps=400, checkpoint_every=60, eval_every=100
     )
     config.agent.critic_decay = critic_decay
+    config.agent.greedy_episode_every = greedy_every
     reference = tmp_path / "reference"
     train(config, reference, quiet=True)
 
     out = tmp_path / "killed"
-    command = [*train_command(out, config), "--critic-decay", critic_decay]
+    command = [*train_command(out, config), "--critic-decay", critic_decay,
+               "--greedy-episode-every", str(greedy_every)]
     kill_mid_training(command, out)
 
     resumed = subprocess.run(command, env=RESUME_ENV, capture_output=True, text=True)

@@ -123,6 +123,12 @@ class AgentConfig:
     # --- action selection ---
     policy: str = _training("\"softmax\" (paper), \"epsilon_greedy\" or \"greedy\"", "softmax")
     temperature: float = _training("softmax temperature, >= 0 (0: greedy); Q lies in 0..1", 0.1)
+    greedy_episode_every: int = _training(
+        "every N-th training episode is acted by the evaluation's greedy policy (the "
+        "averaged weights), so that TD sees the states that policy reaches, its loops "
+        "included, >= 0 (0: none; the paper acts by the policy above only)",
+        0,
+    )
     epsilon_start: float = _training("epsilon-greedy: epsilon at step 0, in [0, 1]", 1.0)
     epsilon_end: float = _training("epsilon-greedy: final epsilon, in [0, 1]", 0.05)
     epsilon_decay_steps: int = _training("epsilon-greedy: steps of linear decay, >= 1", 10_000)
@@ -207,6 +213,7 @@ class AgentConfig:
                   "without a template)")
         _choice(c, "policy", POLICIES)
         _min(c, "temperature", 0.0)
+        _int_min(c, "greedy_episode_every", 0)
         _in(c, "epsilon_start", 0.0, 1.0)
         _in(c, "epsilon_end", 0.0, 1.0)
         _int_min(c, "epsilon_decay_steps", 1)

@@ -2,8 +2,9 @@
 
     initialization (VIS):  D_init <- {(o, a, f)} from observations met before training;
                            minimise (f - Q(o, a))^2 (Eq. 3); sync the target network
-    training:              act by softmax over Q among the admissible actions; every k steps
-                           ask the critic for f of every admissible action; store
+    training:              act by softmax over Q among the admissible actions (every
+                           N-th episode greedily, with greedy_episode_every = N); every
+                           k steps ask the critic for f of every admissible action; store
                            (o, a, r, o', terminated, A(o'), f); update Q on a prioritized
                            mini-batch with TD + lambda (f - Q)^2 (Eq. 4, 5), plus Eq. 3 on a
                            sample of D_init when init_weight > 0; RS adds eta * rating to r
@@ -223,8 +224,12 @@ class Trainer:
                 self.policy.epsilon = linear_schedule(
                     agent.epsilon_start, agent.epsilon_end, agent.epsilon_decay_steps, self.step
                 )
-            q = self.learner.q_values([tokens], [admissible])[0]
-            chosen = self.policy.select(q)
+            if self._greedy_episode():  # the evaluation's policy, where it goes
+                chosen = self.greedy.select(
+                    self.learner.policy_q_values([tokens], [admissible])[0])
+            else:
+                q = self.learner.q_values([tokens], [admissible])[0]
+                chosen = self.policy.select(q)
 
         f, f_admissible, rating = math.nan, None, None
         if self.critic is not None and self.episode_step % self.query_every == 0:
@@ -242,6 +247,12 @@ class Trainer:
 
         with timer.phase("environment"):
             self._store_step(env, chosen, tokens, admissible, f, f_admissible, rating)
+
+    def _greedy_episode(self) -> bool:
+        """Whether this training episode is acted greedily (``greedy_episode_every``): the
+        last of every N episodes, so a resumed run knows it from the episode count."""
+        every = self.config.agent.greedy_episode_every
+        return every > 0 and self.episodes % every == every - 1
 
     def _store_step(self, env, chosen, tokens, admissible, f, f_admissible, rating) -> None:
         """Take the chosen action, store the transition, begin a new episode at its end."""
