@@ -98,3 +98,7 @@ def test_vis_fields_are_part_of_a_runs_identity_only_where_it_runs_vis():
     assert RunConfig.from_dict(older).shaping.vis_trust is False
     assert "vis_trust" not in older["shaping"]  # the caller's dict is left as it was
     assert RunConfig().shaping.vis_trust is True
+    # and before vis_averaging existed, VIS ended with its last weights
+    del older["shaping"]["vis_averaging"]
+    assert RunConfig.from_dict(older).shaping.vis_averaging == 0.0
+    assert RunConfig().shaping.vis_averaging == 0.01

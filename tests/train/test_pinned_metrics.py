@@ -22,18 +22,19 @@ COLUMNS = ("success_rate", "mean_return", "mean_length", "loss", "td_loss", "vas
            "init_loss", "mean_q")
 # repinned when the defaults changed: TD warm-up, TD on the action value, the averaged greedy
 # policy (docs/onset-dip.md); then VIS's fitted values shrunk by their trust (vis_trust; this
-# short VIS fits poorly, so its values shrink far, mean_q 0.75 -> 0.25; docs/results/vis-trust.md)
+# short VIS fits poorly, so its values shrink far, mean_q 0.75 -> 0.25; docs/results/vis-trust.md);
+# then VIS ending with the average of its weights (vis_averaging 0.01; docs/head-start.md)
 PINNED: list[dict[str, float | None]] = [
     {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0, "loss": None,
      "td_loss": None, "vas_loss": None, "init_loss": None, "mean_q": None},
     {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0,
-     "loss": 0.007241956567248473, "td_loss": 0.0008674559469979543,
-     "vas_loss": 0.08329944484508954, "init_loss": 0.0013020236857790644,
-     "mean_q": 0.24750980047079232},
+     "loss": 0.008306870272812935, "td_loss": 0.0004149200881679113,
+     "vas_loss": 0.0914813386133084, "init_loss": 0.0016902590410049574,
+     "mean_q": 0.2098205456366906},
     {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0,
-     "loss": 0.00617148732766509, "td_loss": 0.0006553734868066385,
-     "vas_loss": 0.0931969541311264, "init_loss": 0.0009547842654865235,
-     "mean_q": 0.24710050135850906},
+     "loss": 0.005371590661816299, "td_loss": 0.00016484683197631967,
+     "vas_loss": 0.10424907982349396, "init_loss": 0.0008196746383327991,
+     "mean_q": 0.2129856052994728},
 ]
 
 

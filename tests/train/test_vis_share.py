@@ -69,9 +69,9 @@ def test_the_key_follows_what_vis_depends_on_and_a_dead_lock_is_taken_over(tmp_p
     lenient = tiny(method="tdqn-vis")
     lenient.shaping.vis_patience, lenient.shaping.vis_min_improvement = 50, 0.02
     assert len({vis_key(base), vis_key(early), vis_key(later), vis_key(lenient)}) == 4
-    averaged, slower = tiny(method="tdqn-vis"), tiny(method="tdqn-vis")
-    averaged.shaping.vis_averaging, slower.shaping.vis_averaging = 0.01, 0.002
-    assert len({vis_key(base), vis_key(averaged), vis_key(slower)}) == 3
+    last, slower = tiny(method="tdqn-vis"), tiny(method="tdqn-vis")
+    last.shaping.vis_averaging, slower.shaping.vis_averaging = 0.0, 0.002
+    assert len({vis_key(base), vis_key(last), vis_key(slower)}) == 3
 
     share = VisShare(tmp_path, "k")
     dead = multiprocessing.get_context("spawn").Process(target=os.getpid)

@@ -35,6 +35,11 @@ def _help(text: str, **kwargs) -> Any:
     return field(metadata={"help": text}, **kwargs)
 
 
+# A field that a saved config lacks was written by code from before the field: it means what
+# that code did, not today's default (a run of that code must not pass for one of today's).
+SHAPING_BEFORE_IT_EXISTED = {"vis_trust": False, "vis_averaging": 0.0}
+
+
 @dataclass
 class ShapingConfig:
     query_every: int | None = _help(
@@ -92,7 +97,7 @@ class ShapingConfig:
         "mean of the first 1 / tau), which VIS ends with (the greedy policy at step 0 and "
         "training start from it; the later rounds still collect with the latest weights), "
         "in [0, 1] (0: the last update's weights, as the paper)",
-        default=0.0,
+        default=0.01,
     )
     vis_patience: int | None = _help(
         "VIS: a round's pre-training stops when the Eq. 3 loss on a held-out slice of D_init "
@@ -247,7 +252,7 @@ class RunConfig:
         data = dict(data)
         data.setdefault("protocol", HELDOUT)  # written before protocols existed
         agent = AgentConfig(**data.pop("agent", {}))
-        shaping = {"vis_trust": False, **data.pop("shaping", {})}  # absent: saved before it
+        shaping = {**SHAPING_BEFORE_IT_EXISTED, **data.pop("shaping", {})}
         shaping = ShapingConfig(**shaping)
         return cls(**data, agent=agent, shaping=shaping)
 
