@@ -22,6 +22,8 @@ from vias.agent.replay import PrioritizedReplay, RewardSplitReplay, UniformRepla
         ("temperature", -1.0, ">= 0"),
         ("greedy_episode_every", -1, ">= 0"),
         ("greedy_episode_every", 0.5, "integer"),
+        ("n_step", 0, ">= 1"),
+        ("n_step", 1.5, "integer"),
         ("per_alpha", 1.2, "[0, 1]"),
         ("per_beta_start", -0.5, "[0, 1]"),
         ("buffer_size", 0, ">= 1"),

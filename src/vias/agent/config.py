@@ -65,6 +65,12 @@ class AgentConfig:
         "head (\"heads\", TDQN's form)",
         "action",
     )
+    n_step: int = _training(
+        "N of the multi-step TD target y = r_t + ... + gamma^(N-1) r_(t+N-1) + gamma^N max "
+        "Q_target(o_(t+N), a'), cut short where the episode ends, >= 1 (1: the paper's "
+        "one-step target)",
+        1,
+    )
     double_q: bool = _training(
         "Double DQN target: the online network picks a', the target values it",
         False,
@@ -189,6 +195,7 @@ class AgentConfig:
         _int_min(c, "learning_starts", 0)
         _int_min(c, "target_sync_every", 1)
         _int_min(c, "lr_warmup_updates", 0)
+        _int_min(c, "n_step", 1)
         _in(c, "policy_averaging", 0.0, 1.0)
         _pos(c, "grad_clip_norm", allow_inf=True)
         _pos(c, "huber_delta")

@@ -149,6 +149,7 @@ class TDQNLearner:
                 batch.terminated,
                 cfg.gamma,
                 selector,
+                batch.bootstrap_steps if cfg.n_step > 1 else None,
             )
         td = losses.td_loss(head_q, mask, y, cfg.huber_delta, cfg.td_fit)
         if cfg.vas_actions == "admissible":

@@ -48,6 +48,7 @@ def td_targets(
     terminated: torch.Tensor,
     gamma: float,
     selector_heads: Heads | None = None,
+    bootstrap_steps: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """y = r + gamma (1 - terminated) max_{a'} Q_target(o', a') over the admissible a' only. [B]
 
@@ -57,6 +58,8 @@ def td_targets(
     A transition with no admissible next action bootstraps 0.
     With ``selector_heads`` (the online network's heads of the same o'), Double DQN:
     y = r + gamma Q_target(o', argmax_a' Q_online(o', a')), the larger target value on ties.
+    With ``bootstrap_steps`` [B] (multi-step transitions: r is a discounted sum of k rewards,
+    o' is k steps on), gamma^k takes the place of gamma.
     """
     q_next = action_values(next_heads, next_state_index, next_actions, arity)
     if selector_heads is not None:
@@ -64,6 +67,10 @@ def td_targets(
         chosen = q_select == max_per_row(q_select, next_row, len(rewards))[next_row]
         q_next = torch.where(chosen, q_next, torch.full((), -torch.inf, dtype=q_next.dtype))
     best = max_per_row(q_next, next_row, len(rewards))
+    if bootstrap_steps is not None:
+        discount = torch.pow(torch.tensor(gamma, dtype=rewards.dtype, device=rewards.device),
+                             bootstrap_steps)
+        return rewards + discount * (1.0 - terminated) * best  # Eq. 5 over k steps
     return rewards + gamma * (1.0 - terminated) * best  # Eq. 5 (target part)
 
 

@@ -32,6 +32,7 @@ from vias.agent import Tokenizer, Transition, make_policy, make_replay, torch_se
 from vias.agent.learner import CriticPairWeights
 from vias.agent.policy import linear_schedule
 from vias.agent.replay.init_buffer import InitBuffer
+from vias.agent.replay.n_step import NStepFolder
 from vias.agent.tokenizer import FILLER_WORDS
 from vias.critics.base import rating_from_values
 from vias.methods import evidence, get_method
@@ -95,6 +96,7 @@ class Trainer:
                                    skip=FILLER_WORDS if agent.drop_fillers else ())
         self.learner = build_learner(agent, self.tokenizer, self.env, seed=config.seed)
         self.replay = make_replay(agent)
+        self.n_step = NStepFolder(agent.n_step, agent.gamma)  # one-step transitions -> N-step
         self.policy = make_policy(agent, seed=config.seed)
         self.greedy = make_policy(agent, greedy=True)
         self.replay_rng = np.random.default_rng([config.seed, 1])
@@ -262,19 +264,19 @@ class Trainer:
         )
         if self.method.rs:
             reward = shaped_reward(reward, rating, self.config.shaping.rs_eta)
-        self.replay.add(
-            Transition(
-                obs=tokens,
-                action=tuple(admissible[chosen]),
-                reward=reward,
-                next_obs=self.tokenizer.encode(next_observation),
-                terminated=terminated,
-                next_admissible=next_info["admissible_ids"],
-                f=f,
-                admissible=admissible,
-                f_admissible=() if f_admissible is None else f_admissible,
-            )
+        step = Transition(
+            obs=tokens,
+            action=tuple(admissible[chosen]),
+            reward=reward,
+            next_obs=self.tokenizer.encode(next_observation),
+            terminated=terminated,
+            next_admissible=next_info["admissible_ids"],
+            f=f,
+            admissible=admissible,
+            f_admissible=() if f_admissible is None else f_admissible,
         )
+        for transition in self.n_step.push(step, episode_over=terminated or truncated):
+            self.replay.add(transition)
         if self.config.agent.critic_decay == "visits":
             self.visits.add(tokens, admissible[chosen])
         self.episode_step += 1
@@ -524,6 +526,7 @@ class Trainer:
             "tokenizer": self.tokenizer.to_dict(),
             "learner": self.learner.state_dict(),
             "replay": self.replay.state_dict(),
+            "n_step_pending": self.n_step.state_dict(),
             "policy": self.policy.state_dict(),
             "init_buffer": None if self.init_buffer is None else self.init_buffer.state_dict(),
             "visits": self.visits.state_dict(),
@@ -547,6 +550,8 @@ class Trainer:
         self.wall_offset = saved["wall_time"]
         self.learner.load_state_dict(saved["learner"])
         self.replay.load_state_dict(saved["replay"])
+        if saved.get("n_step_pending") is not None:  # checkpoints from before n_step
+            self.n_step.load_state_dict(saved["n_step_pending"])
         self.policy.load_state_dict(saved["policy"])
         if saved["init_buffer"] is not None:
             self.init_buffer = InitBuffer()

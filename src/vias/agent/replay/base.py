@@ -63,6 +63,8 @@ class Transition:
     limit (truncation) is not terminated: its o' is still bootstrapped.
     f_admissible: the critic's values of the rows of ``admissible`` when it was asked about o
     (NaN where it could not say), empty when it was not asked.
+    bootstrap_steps: k of a multi-step transition (``n_step``): reward is the discounted sum
+    of k rewards and o' is k steps on, so the target bootstraps with gamma^k; 1 by default.
     """
 
     obs: np.ndarray
@@ -74,6 +76,7 @@ class Transition:
     f: float = math.nan
     admissible: np.ndarray = field(default_factory=lambda: _NO_ACTIONS)
     f_admissible: np.ndarray = field(default_factory=lambda: _NO_VALUES)
+    bootstrap_steps: int = 1
 
     def __post_init__(self):
         self.obs = _ids(self.obs, 1)
@@ -91,6 +94,9 @@ class Transition:
         self.reward = float(self.reward)
         self.terminated = bool(self.terminated)
         self.f = float(self.f)
+        self.bootstrap_steps = int(self.bootstrap_steps)
+        if self.bootstrap_steps < 1:
+            raise ValueError(f"bootstrap_steps must be >= 1, got {self.bootstrap_steps}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (numpy arrays and Python scalars) for checkpoints."""
@@ -104,6 +110,7 @@ class Transition:
             "f": self.f,
             "admissible": self.admissible,
             "f_admissible": self.f_admissible,
+            "bootstrap_steps": self.bootstrap_steps,
         }
 
     @classmethod
@@ -147,6 +154,7 @@ class Batch:
     adm_row: torch.Tensor  # [K] long, transition of each admissible action of o
     adm_actions: torch.Tensor  # [K, 3] long
     adm_f: torch.Tensor  # [K] float32, the critic's value of each, NaN where not asked
+    bootstrap_steps: torch.Tensor  # [B] float32, k of gamma^k in each target (1: one step)
 
     def __len__(self) -> int:
         return len(self.actions)
@@ -204,8 +212,9 @@ def collate(
            for t in transitions]
     ).astype(np.float32)
     scalars = np.array(
-        [(t.reward, float(t.terminated), t.f) for t in transitions], dtype=np.float32
-    ).reshape(n, 3)
+        [(t.reward, float(t.terminated), t.f, t.bootstrap_steps) for t in transitions],
+        dtype=np.float32,
+    ).reshape(n, 4)
     if weights is None:
         weights = np.ones(n, dtype=np.float32)
     return Batch(
@@ -227,6 +236,7 @@ def collate(
         adm_row=adm_row,
         adm_actions=adm_actions,
         adm_f=torch.from_numpy(adm_f),
+        bootstrap_steps=torch.from_numpy(np.ascontiguousarray(scalars[:, 3])),
     )
 
 
