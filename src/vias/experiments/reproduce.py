@@ -38,7 +38,7 @@ QUICK_OVERRIDES = {
     "eval_every": 500,
     "eval_episodes": 10,
     "checkpoint_every": 1000,
-    # VIS pre-training is most of a short VIAS run's time: a third of the default here
+    # VIS pre-training is most of a short VIAS run's time: a third of the default updates here
     "vis_observations": 500,
     "vis_updates": 500,
     "vis_round_observations": 200,

@@ -53,7 +53,9 @@ class ShapingConfig:
     )
     rs_eta: float = _help("reward shaping: r + eta * rating (rating in -1, 0, +1)", default=0.1)
     vis_observations: int = _help(
-        "VIS: observations collected before training", default=1500
+        "VIS: observations collected before training (the more answers, the more of the "
+        "critic's noise the fit averages away; docs/results/critic-weight.md)",
+        default=3000,
     )
     vis_epsilon: float = _help(
         "VIS: the collecting agent acts at random with this probability, else greedily on "
@@ -76,7 +78,7 @@ class ShapingConfig:
     vis_round_observations: int = _help(
         "VIS: new observations per later round (each round runs vis_updates x this / "
         "vis_observations updates)",
-        default=500,
+        default=1000,
     )
     vis_round_epsilon: float = _help(
         "VIS: probability of a random action of the agent collecting in later rounds",
