@@ -33,6 +33,13 @@ def test_cli_flags_reach_nested_configs():
     assert dataclasses.replace(config, steps=20_000) != RunConfig()
 
 
+def test_an_optional_default_is_turned_off_with_none():
+    args = parse(["--out", "x", "--vis-collect-patience", "none"])
+    assert dataclass_from_args(RunConfig, args).shaping.vis_collect_patience is None
+    args = parse(["--out", "x", "--vis-collect-patience", "250"])
+    assert dataclass_from_args(RunConfig, args).shaping.vis_collect_patience == 250
+
+
 @pytest.mark.parametrize(
     ("flags", "message"),
     [
@@ -102,3 +109,7 @@ def test_vis_fields_are_part_of_a_runs_identity_only_where_it_runs_vis():
     del older["shaping"]["vis_averaging"]
     assert RunConfig.from_dict(older).shaping.vis_averaging == 0.0
     assert RunConfig().shaping.vis_averaging == 0.01
+    # and before vis_collect_patience existed, a collection walked its whole budget
+    del older["shaping"]["vis_collect_patience"]
+    assert RunConfig.from_dict(older).shaping.vis_collect_patience is None
+    assert RunConfig().shaping.vis_collect_patience == 1000

@@ -37,7 +37,7 @@ def _help(text: str, **kwargs) -> Any:
 
 # A field that a saved config lacks was written by code from before the field: it means what
 # that code did, not today's default (a run of that code must not pass for one of today's).
-SHAPING_BEFORE_IT_EXISTED = {"vis_trust": False, "vis_averaging": 0.0}
+SHAPING_BEFORE_IT_EXISTED = {"vis_trust": False, "vis_averaging": 0.0, "vis_collect_patience": None}
 
 
 @dataclass
@@ -123,8 +123,10 @@ class ShapingConfig:
     )
     vis_collect_patience: int | None = _help(
         "VIS: a collection stops when this many steps in a row brought no new observation "
-        "(else at its target or after 50 steps per observation); default: never early",
-        default=None,
+        "(else at its target or after 50 steps per observation; none: never early). A later "
+        "round whose agent has met every state its policy reaches would else walk its whole "
+        "budget: half of a run's CPU on Setup Table and Turn on TV (docs/speed.md)",
+        default=1000,
     )
     demos: str | None = _help(
         "VIS: a JSONL file of demonstration transcripts to collect observations from "
