@@ -172,6 +172,36 @@ def test_vis_rounds_grow_d_init_with_the_pretrained_agents_states(tmp_path, tiny
         tiny(shaping=type(config.shaping)(vis_round_epsilon=1.5)).validate()
 
 
+def test_a_rounds_collector_computes_each_states_choice_once(tmp_path, tiny):
+    from vias.train.loop import Trainer
+
+    trainer = Trainer(tiny(method="tdqn-vis", steps=0), tmp_path / "vis", quiet=True)
+    env = HouseholdEnv("prepare-food")
+    calls = []
+    q_values = trainer.learner.q_values
+    trainer.learner.q_values = lambda tokens, ids: calls.append(1) or q_values(tokens, ids)
+    greedy = trainer._greedy_on_q()
+    observation, info = env.reset(seed=0)
+    states, choices = [], []
+    for _ in range(30):  # revisits: every other step undoes the one before when it can
+        states.append((observation, info["admissible_ids"].tobytes()))
+        choices.append(greedy(observation, info, None))
+        tokens = trainer.tokenizer.encode(observation)
+        assert choices[-1] == int(np.argmax(q_values([tokens], [info["admissible_ids"]])[0]))
+        observation, _, terminated, truncated, info = env.step(info["admissible"][0])
+        if terminated or truncated:
+            observation, info = env.reset(seed=0)
+    assert len(set(states)) < len(states)
+    assert len(calls) == len(set(states))
+    trainer._greedy_on_q()(*_first_state(env))  # a new round (new weights) asks again
+    assert len(calls) == len(set(states)) + 1
+
+
+def _first_state(env):
+    observation, info = env.reset(seed=0)
+    return observation, info, None
+
+
 def test_the_critics_bellman_residual_tells_returns_from_rankings():
     from vias.methods.vis import critic_consistency
 
