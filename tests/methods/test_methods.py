@@ -180,10 +180,10 @@ def test_a_rounds_collector_computes_each_states_choice_once(tmp_path, tiny):
     calls = []
     q_values = trainer.learner.q_values
     trainer.learner.q_values = lambda tokens, ids: calls.append(1) or q_values(tokens, ids)
-    greedy = trainer._greedy_on_q()
+    greedy = trainer._round_greedy()
     observation, info = env.reset(seed=0)
     states, choices = [], []
-    for _ in range(30):  # revisits: every other step undoes the one before when it can
+    for _ in range(30):  # always the first action: the walk comes back to states it knows
         states.append((observation, info["admissible_ids"].tobytes()))
         choices.append(greedy(observation, info, None))
         tokens = trainer.tokenizer.encode(observation)
@@ -193,13 +193,9 @@ def test_a_rounds_collector_computes_each_states_choice_once(tmp_path, tiny):
             observation, info = env.reset(seed=0)
     assert len(set(states)) < len(states)
     assert len(calls) == len(set(states))
-    trainer._greedy_on_q()(*_first_state(env))  # a new round (new weights) asks again
-    assert len(calls) == len(set(states)) + 1
-
-
-def _first_state(env):
     observation, info = env.reset(seed=0)
-    return observation, info, None
+    trainer._round_greedy()(observation, info, None)  # a new round (new weights) asks again
+    assert len(calls) == len(set(states)) + 1
 
 
 def test_the_critics_bellman_residual_tells_returns_from_rankings():

@@ -390,7 +390,7 @@ class Trainer:
             with timer.phase("vis_collection"):
                 more, more_values = collect(
                     collector, shaping.vis_round_observations, self.vis_rng, self.critic,
-                    shaping.vis_round_epsilon, greedy=self._greedy_on_q(), known=answers.keys(),
+                    shaping.vis_round_epsilon, greedy=self._round_greedy(), known=answers.keys(),
                     steps=steps, patience=patience,
                 )
                 answers.update((s.query.observation, v) for s, v in zip(more, more_values,
@@ -440,12 +440,12 @@ class Trainer:
             return 1.0
         return consistency_trust(residual, agent.trust_tolerance)
 
-    def _greedy_on_q(self) -> Callable[[str, dict, Any], int]:
+    def _round_greedy(self) -> Callable[[str, dict, Any], int]:
         """The pre-trained agent's own greedy choice (the collector of a later VIS round).
 
         The weights do not change while a round collects, and its walk revisits the states it
         knows many times for each new one, so each state's choice is computed once a round:
-        the same choices, without most of the forward passes (nine in ten on Setup Table).
+        the same choices, without most of the forward passes (four in five on Prepare Food).
         """
         choices: dict[tuple[str, bytes], int] = {}
 
