@@ -123,9 +123,16 @@ def headline(args, root: Path) -> RunCost:
     split = ours[0].result["cpu_seconds"]
     total = sum(split.values())
     print(f"   where this code's run spends its CPU ({total:.1f} s in the phases; the rest of "
-          f"the {ours[0].cpu:.1f} s is start-up):")
+          f"the {ours[0].cpu:.1f} s is start-up)" + (f", and {args.baseline}'s:" if theirs
+                                                     else ":"))
+    base_split = theirs[0].result["cpu_seconds"] if theirs else {}
     for phase in PHASES:
-        print(f"     {phase:<15} {split[phase]:7.1f} s  {100 * split[phase] / total:5.1f} %")
+        line = f"     {phase:<15} {split[phase]:7.1f} s  {100 * split[phase] / total:5.1f} %"
+        if phase in base_split:
+            old_phase = base_split[phase]
+            ratio = f"x{old_phase / split[phase]:5.2f}" if split[phase] > 0 else "     -"
+            line += f"   {old_phase:7.1f} s  {ratio}"
+        print(line)
     return ours[0]
 
 

@@ -2,7 +2,7 @@
 code and on the code of another commit, in CPU milliseconds.
 
     python benchmarks/update_speed.py [--baseline 4b69bb0] [--task prepare-food]
-                                      [--repeats 60]
+                                      [--repeats 60] [--profile]
 
 Data (the same on both codes, from one seed): 6,000 steps of a uniform-random agent on the
 task's train split (paper protocol); D_init holds its first 1,500 distinct observations
@@ -13,12 +13,21 @@ computed before timing (a run computes them once per observation). Timed, as the
   VIS update    ``pretrain_step`` on 64 (and 256) observations of D_init (Eq. 3)
   TD update     ``update`` on 64 transitions with 16 observations of D_init, the target
                 network run on every o' (cache off) and with the target cache on
-  acting        ``q_values`` of 1 state and of 10 states
+  acting        ``q_values`` of 1 state (the walk's observations in their order, as a run
+                acts: each shares a prefix with the one before; a code that keeps the
+                GRU's states of the last one, ``forget_sequences``, drops them every 4th,
+                as the weights change every 4 steps in a run) and of 10 states
+
+With ``--profile``, this code alone: where a TD update's time goes, from cProfile over
+``--repeats`` updates (the profiler's own cost inflates calls with many small parts; read
+the shares): the trie GRU's forward and backward, the rest of the backward, the target
+network (its cache misses), the heads and the per-action scorer.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import subprocess
 import sys
@@ -27,7 +36,7 @@ import time
 from pathlib import Path
 
 
-def measure(task: str, repeats: int) -> None:
+def measure(task: str, repeats: int, profile: bool = False) -> None:
     import numpy as np
     import torch
 
@@ -78,6 +87,9 @@ def measure(task: str, repeats: int) -> None:
         replay.update_priorities(batch.indices, stats.pop("td_errors"))
 
     sample_rng = np.random.default_rng(1)
+    if profile:
+        profile_td_update(td_update, repeats)
+        return
     rows = {}
     for size in (64, 256):
         rows[f"VIS update, batch {size}"] = ms(
@@ -89,10 +101,50 @@ def measure(task: str, repeats: int) -> None:
     rows["TD update, 64 + 16 D_init, target cache on"] = ms(td_update)
     states = [tokenizer.encode(o) for o in sorted(seen)[:10]]
     actions = [np.array([[0, 0, 0]])] * 10
-    rows["acting, 1 state"] = ms(lambda: learner.q_values(states[:1], actions[:1]), 5 * repeats)
+    walk = itertools.cycle(enumerate(every_obs))
+    forget = getattr(learner.online, "forget_sequences", lambda: None)  # codes that keep none
+
+    def act_on_the_walk():
+        step, tokens = next(walk)
+        if step % learner.config.update_every == 0:
+            forget()
+        learner.q_values([tokens], actions[:1])
+
+    rows["acting, 1 state"] = ms(act_on_the_walk, 5 * repeats)
     rows["acting, 10 states"] = ms(lambda: learner.q_values(states, actions), 5 * repeats)
     for name, value in rows.items():
         print(f"{name}\t{value:.2f}")
+
+
+# (label, file suffix, function) of the parts of a TD update that the profile prints
+PROFILED_PARTS = (
+    ("the whole update", "agent/learner.py", "update"),
+    ("trie GRU forward", "agent/gru.py", "forward"),
+    ("trie GRU backward", "agent/gru.py", "backward"),
+    ("backward, all of it", "autograd/__init__.py", "backward"),
+    ("target network", "agent/learner.py", "_target_heads"),
+    ("heads and scorer", "agent/network.py", "head_values"),
+    ("Adam", "optim/adam.py", "step"),
+)
+
+
+def profile_td_update(td_update, repeats: int) -> None:
+    import cProfile
+    import pstats
+
+    for _ in range(5):
+        td_update()
+    profiler = cProfile.Profile()
+    profiler.enable()
+    for _ in range(repeats):
+        td_update()
+    profiler.disable()
+    stats = pstats.Stats(profiler).stats
+    print(f"a TD update (64 + 16 D_init), profiled over {repeats}: CPU ms an update")
+    for label, suffix, name in PROFILED_PARTS:
+        cumulative = sum(entry[3] for (path, _, function), entry in stats.items()
+                         if path.endswith(suffix) and function == name)
+        print(f"   {label:<22} {1000 * cumulative / repeats:7.2f}")
 
 
 def main() -> None:
@@ -100,10 +152,12 @@ def main() -> None:
     parser.add_argument("--baseline", default="4b69bb0")
     parser.add_argument("--task", default="prepare-food")
     parser.add_argument("--repeats", type=int, default=60)
+    parser.add_argument("--profile", action="store_true",
+                        help="this code only: where a TD update's time goes (cProfile)")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.child:
-        measure(args.task, args.repeats)
+    if args.child or args.profile:
+        measure(args.task, args.repeats, profile=args.profile)
         return
     from grid_speed import ROOT, export_commit
 

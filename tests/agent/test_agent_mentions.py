@@ -79,6 +79,20 @@ def test_codes_of_a_batch_match_the_features_of_each_pair(batch, data):
     assert torch.equal(index.codes(tokens, lengths), codes)  # from the cache, the same
 
 
+@settings(max_examples=80, deadline=None)
+@given(words=st.lists(st.sampled_from([*WORDS, "1", "2", "unknownword"]), min_size=1,
+                      max_size=30))
+def test_codes_match_the_features_on_any_word_order(words):
+    """Markers repeated or out of order, names at the very end, words the vocabulary lacks:
+    the per-observation scan still agrees with the per-pair reference."""
+    tokenizer = Tokenizer([*WORDS, "1", "2"])
+    index = MentionIndex.from_names(tokenizer, OBJECTS)
+    tokens, lengths = pad_sequences([tokenizer.encode(" ".join(words))])
+    objects = torch.arange(len(OBJECTS))
+    expected = index.features(tokens.expand(len(OBJECTS), -1), objects)
+    assert torch.equal(MentionIndex.unpack(index.codes(tokens, lengths)[0]), expected)
+
+
 def test_a_vocabulary_without_the_markers_is_refused():
     with pytest.raises(ValueError, match="marker"):
         MentionIndex.from_names(Tokenizer(["plate", "table"]), ["", "plate"])

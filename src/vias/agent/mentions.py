@@ -55,6 +55,14 @@ class MentionIndex:
         self._numbers = self.number_tokens.numpy()
         self._bit_weights = np.array([1 << k for k in range(self.n_features)], dtype=np.uint8)
         self._codes: dict[bytes, np.ndarray] = {}
+        # each name (its tokens) -> the objects it names; the lengths of names, longest first
+        self._objects_named: dict[tuple[int, ...], list[int]] = {}
+        for obj, (row, length) in enumerate(zip(self._names.tolist(),
+                                                self._name_lengths.tolist(), strict=True)):
+            if length > 0:
+                self._objects_named.setdefault(tuple(row[:length]), []).append(obj)
+        self._lengths_named = sorted({len(name) for name in self._objects_named}, reverse=True)
+        self._number_set = frozenset(self._numbers.tolist())
 
     def __deepcopy__(self, memo) -> MentionIndex:
         return self  # immutable but for its cache of a pure function: the target net shares it
@@ -99,18 +107,23 @@ class MentionIndex:
         return ((codes.unsqueeze(1) >> shifts) & 1).to(torch.float32)
 
     def _compute_codes(self, tokens: np.ndarray) -> np.ndarray:
-        names, lengths = self._names, self._name_lengths
-        width = names.shape[1]
-        padded = np.concatenate([tokens, np.zeros(width + 1, dtype=tokens.dtype)])
-        windows = np.lib.stride_tricks.sliding_window_view(padded, width + 1)[: len(tokens)]
-        used = np.arange(width)[None, None, :] < lengths[:, None, None]  # [O, 1, K]
-        equal = windows[None, :, :width] == names[:, None, :]  # [O, T, K]
-        match = (equal | ~used).all(2) & (lengths > 0)[:, None]  # [O, T]
-        after = windows[:, lengths].T  # [O, T] the token after the name
-        match &= ~np.isin(after, self._numbers)  # "plate" is not "plate 1"
-        part = sum(np.minimum(np.cumsum(tokens == m), 1) for m in self.marker_tokens)
-        bits = np.stack([(match & (part == k)).any(1) for k in range(self.n_features)], 1)
-        return (bits.astype(np.uint8) * self._bit_weights).sum(1).astype(np.uint8)
+        """The codes of one observation: a scan of its positions, each looked up against the
+        names of every length (``features`` computes the same bits per pair, in torch)."""
+        ids = tokens.tolist()
+        width = max(self._lengths_named, default=0)
+        padded = ids + [PAD_ID] * (width + 1)  # no name holds the padding: none runs past the end
+        markers = self.marker_tokens
+        codes = np.zeros(len(self._names), dtype=np.uint8)
+        seen: set[int] = set()
+        for position, token in enumerate(ids):
+            if token in markers:
+                seen.add(token)
+            bit = 1 << len(seen)  # the part: how many markers have opened by here
+            for length in self._lengths_named:
+                objects = self._objects_named.get(tuple(padded[position : position + length]))
+                if objects and padded[position + length] not in self._number_set:
+                    codes[objects] |= bit  # "plate" is not "plate 1"
+        return codes
 
     def features(self, tokens: torch.Tensor, objects: torch.Tensor) -> torch.Tensor:
         """[M, 4] floats: whether object ``objects[i]`` is named in each part of ``tokens[i]``.
