@@ -14,9 +14,7 @@ computed before timing (a run computes them once per observation). Timed, as the
   TD update     ``update`` on 64 transitions with 16 observations of D_init, the target
                 network run on every o' (cache off) and with the target cache on
   acting        ``q_values`` of 1 state (the walk's observations in their order, as a run
-                acts: each shares a prefix with the one before; a code that keeps the
-                GRU's states of the last one, ``forget_sequences``, drops them every 4th,
-                as the weights change every 4 steps in a run) and of 10 states
+                acts: each shares a prefix with the one before) and of 10 states
 
 With ``--profile``, this code alone: where a TD update's time goes, from cProfile over
 ``--repeats`` updates (the profiler's own cost inflates calls with many small parts; read
@@ -101,16 +99,9 @@ def measure(task: str, repeats: int, profile: bool = False) -> None:
     rows["TD update, 64 + 16 D_init, target cache on"] = ms(td_update)
     states = [tokenizer.encode(o) for o in sorted(seen)[:10]]
     actions = [np.array([[0, 0, 0]])] * 10
-    walk = itertools.cycle(enumerate(every_obs))
-    forget = getattr(learner.online, "forget_sequences", lambda: None)  # codes that keep none
-
-    def act_on_the_walk():
-        step, tokens = next(walk)
-        if step % learner.config.update_every == 0:
-            forget()
-        learner.q_values([tokens], actions[:1])
-
-    rows["acting, 1 state"] = ms(act_on_the_walk, 5 * repeats)
+    walk = itertools.cycle(every_obs)
+    rows["acting, 1 state"] = ms(lambda: learner.q_values([next(walk)], actions[:1]),
+                                 5 * repeats)
     rows["acting, 10 states"] = ms(lambda: learner.q_values(states, actions), 5 * repeats)
     for name, value in rows.items():
         print(f"{name}\t{value:.2f}")

@@ -62,6 +62,7 @@ class MentionIndex:
             if length > 0:
                 self._objects_named.setdefault(tuple(row[:length]), []).append(obj)
         self._lengths_named = sorted({len(name) for name in self._objects_named}, reverse=True)
+        self._longest_name = self._lengths_named[0] if self._lengths_named else 0
         self._number_set = frozenset(self._numbers.tolist())
 
     def __deepcopy__(self, memo) -> MentionIndex:
@@ -110,8 +111,8 @@ class MentionIndex:
         """The codes of one observation: a scan of its positions, each looked up against the
         names of every length (``features`` computes the same bits per pair, in torch)."""
         ids = tokens.tolist()
-        width = max(self._lengths_named, default=0)
-        padded = ids + [PAD_ID] * (width + 1)  # no name holds the padding: none runs past the end
+        # no name holds the padding, so none matches past the end
+        padded = ids + [PAD_ID] * (self._longest_name + 1)
         markers = self.marker_tokens
         codes = np.zeros(len(self._names), dtype=np.uint8)
         seen: set[int] = set()
