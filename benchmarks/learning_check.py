@@ -2,10 +2,12 @@
 
     python benchmarks/learning_check.py --out runs/learning-check [--baseline 8fec61a]
         [--tasks all] [--seeds 0-2] [--steps 3000] [--variant NAME=FLAGS ...] [--no-default]
+        [--method tdqn-vias] [--critic oracle:0.05] [--eval-every 500] [--eval-episodes 30]
+        [--flags "FLAGS of every run"]
 
-For every task and seed: ``vias train --method tdqn-vias --critic oracle:0.05 --steps N
---eval-every 500 --eval-episodes 30`` on the code of ``--baseline`` (exported with ``git
-archive``) and on this code, once with its defaults and once per ``--variant`` (flags of
+For every task and seed: ``vias train --method M --critic C --steps N --eval-every E
+--eval-episodes K FLAGS`` on the code of ``--baseline`` (exported with ``git archive``) and
+on this code, once with its defaults and once per ``--variant`` (flags of
 ``vias train``, e.g. ``fillers=--drop-fillers``), each in its own process with its own
 critic cache (``--no-default``: no run of this code with its defaults, for a baseline
 that computes what this code's defaults compute). Printed per run: the success curve and
@@ -33,16 +35,16 @@ from vias.experiments.grid import parse_seeds
 TASKS = ("prepare-food", "setup-table", "turn-on-tv")
 
 
-def run(src: Path, folder: Path, task: str, seed: int, steps: int, flags: list[str]):
+def run(src: Path, folder: Path, task: str, seed: int, args, flags: list[str]):
     """(success curve, CPU seconds) of one run, trained now unless it finished before."""
     cpu_file = folder / "cpu-seconds.txt"
     if cpu_file.is_file():
         curve = [float(row["success_rate"]) for row in _metrics(folder)]
         return curve, float(cpu_file.read_text())
     cost = run_in_child(src, folder, [
-        "--task", task, "--method", "tdqn-vias", "--critic", "oracle:0.05", "--seed",
-        str(seed), "--steps", str(steps), "--eval-every", "500", "--eval-episodes", "30",
-        *flags,
+        "--task", task, "--method", args.method, "--critic", args.critic, "--seed", str(seed),
+        "--steps", str(args.steps), "--eval-every", str(args.eval_every), "--eval-episodes",
+        str(args.eval_episodes), *shlex.split(args.flags), *flags,
     ])
     cpu_file.write_text(str(cost.cpu))
     return [float(row["success_rate"]) for row in cost.metrics], cost.cpu
@@ -61,6 +63,11 @@ def main() -> None:
     parser.add_argument("--seeds", default="0-2")
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--variant", action="append", default=[], metavar="NAME=FLAGS")
+    parser.add_argument("--method", default="tdqn-vias")
+    parser.add_argument("--critic", default="oracle:0.05")
+    parser.add_argument("--eval-every", type=int, default=500)
+    parser.add_argument("--eval-episodes", type=int, default=30)
+    parser.add_argument("--flags", default="", help="flags of vias train for every run")
     parser.add_argument("--no-default", action="store_true",
                         help="no run of this code with its defaults")
     args = parser.parse_args()
@@ -80,7 +87,7 @@ def main() -> None:
         for task in tasks:
             for name, (src, flags) in variants.items():
                 folder = out / name.replace(" ", "-") / f"{task}-{seed}"
-                curve, cpu = run(src, folder, task, seed, args.steps, flags)
+                curve, cpu = run(src, folder, task, seed, args, flags)
                 results.setdefault((name, task), []).append((curve, cpu))
                 print(f"{name:<12} {task:<13} seed {seed}: {cpu:6.1f} CPU s  "
                       + " ".join(f"{v:.2f}" for v in curve), flush=True)
@@ -92,7 +99,8 @@ def main() -> None:
             cpu = np.mean([c for _, c in results[(name, task)]])
             print(f"  {task:<13} {name:<12} n={len(curves)}  "
                   + " ".join(f"{v:.2f}" for v in curves.mean(0))
-                  + f"   mean {curves.mean():.3f}   x{base_cpu / cpu:.2f}")
+                  + f"   mean {curves.mean():.3f}   x{base_cpu / cpu:.2f}   best per seed "
+                  + " ".join(f"{v:.2f}" for v in curves.max(1)))
 
 
 if __name__ == "__main__":

@@ -9,16 +9,31 @@ from vias.train.config import RunConfig
 from vias.train.loop import train
 
 
+def _success_curve(config: RunConfig, out: str) -> list[float]:
+    return [row["success_rate"] for row in train(config, out, quiet=True).metrics]
+
+
+def _in_two_processes(configs: list[RunConfig], tmp_path) -> np.ndarray:
+    """[seed, evaluation] success of each config's run, two runs at a time."""
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        return np.array(pool.starmap(_success_curve, [
+            (config, str(tmp_path / f"seed{config.seed}")) for config in configs]))
+
+
 @pytest.mark.slow
 def test_tdqn_learns_setup_table_from_rewards_alone(tmp_path):
-    # held out: its 20-step episodes give more episodes per step than the paper protocol's 30
-    # (there TDQN's first success in evaluation comes at about 9,000 steps)
-    config = RunConfig(task="setup-table", method="tdqn", steps=6000, eval_every=500, seed=0,
-                       protocol="heldout")
-    rows = train(config, tmp_path / "tdqn", quiet=True).metrics
-    success = [row["success_rate"] for row in rows]
-    assert success[0] == 0.0  # an untrained greedy policy never finishes
-    assert max(success[1:]) >= 0.3, success
+    # Held out: its 20-step episodes give more episodes per step than the paper protocol's 30.
+    # TDQN's first test successes come between 1,000 and 6,000 steps, at a step that moves
+    # with the seed and with the last bits of the arithmetic (at 6,000 steps one seed's best
+    # was 0.5 on one code path and 0.1 on an exact rewrite of it), so the test runs past the
+    # onset and pools 3 seeds. Measured, the mean of the last 4 evaluations of one seed on two
+    # code paths, seeds 0-4: 0.3-0.85, 0.49 and 0.58 for seeds 0-2, no 3 seeds below 0.39
+    # (benchmarks/learning_check.py, docs/speed.md "Session 18").
+    configs = [RunConfig(task="setup-table", method="tdqn", steps=10_000, eval_every=500,
+                         seed=seed, protocol="heldout") for seed in (0, 1, 2)]
+    success = _in_two_processes(configs, tmp_path)
+    assert (success[:, 0] == 0.0).all(), success  # an untrained greedy policy never finishes
+    assert success[:, -4:].mean() >= 0.25, success
 
 
 @pytest.mark.slow
@@ -31,10 +46,6 @@ def test_vis_with_the_exact_oracle_starts_warm(tmp_path):
     assert row["mean_length"] <= 1.5 * row["optimal_length"]
 
 
-def _success_curve(config: RunConfig, out: str) -> list[float]:
-    return [row["success_rate"] for row in train(config, out, quiet=True).metrics]
-
-
 @pytest.mark.slow
 def test_vis_with_the_exact_oracle_keeps_its_head_start_when_td_begins(tmp_path):
     # The onset dip (docs/onset-dip.md): with a fresh Adam the first TD update moved every
@@ -43,9 +54,7 @@ def test_vis_with_the_exact_oracle_keeps_its_head_start_when_td_begins(tmp_path)
     # evaluation, two processes. Measured drop with the defaults: 0.01.
     configs = [RunConfig(task="prepare-food", method="tdqn-vis", critic="oracle", steps=1500,
                          eval_every=250, eval_episodes=30, seed=seed) for seed in (0, 1, 2)]
-    with multiprocessing.get_context("spawn").Pool(2) as pool:
-        curves = pool.starmap(_success_curve, [(config, str(tmp_path / f"seed{config.seed}"))
-                                               for config in configs])
-    mean = np.mean(curves, axis=0)
+    curves = _in_two_processes(configs, tmp_path)
+    mean = curves.mean(0)
     assert mean[0] >= 0.9, curves
     assert mean[1:].min() >= mean[0] - 0.15, curves  # the old defaults dropped 0.49

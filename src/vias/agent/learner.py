@@ -289,6 +289,13 @@ class TDQNLearner:
         """A fresh Adam (moments and step count at zero), the parameters kept."""
         self.optimizer = _adam(self.online.parameters(), self.config.lr)
 
+    def forget_sequences(self) -> None:
+        """Every network drops the states kept for its next single sequence, so what comes
+        next is computed as after a resume from here (``Trainer`` calls it at checkpoints)."""
+        for net in (self.online, self.target, self.averaged, self.iterate_average):
+            if net is not None:
+                net.forget_sequences()
+
     def sync_target(self) -> None:
         """Copy the online network into the target network."""
         self.target.load_state_dict(self.online.state_dict())
@@ -351,6 +358,7 @@ class TDQNLearner:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.forget_sequences()
         self.online.load_state_dict(state["online"])
         self.target.load_state_dict(state["target"])
         if self.averaged is not None:  # a state without one: VIS shared by a run without it

@@ -35,6 +35,7 @@ from torch import nn
 
 from vias.agent.gru import PrefixTrie, trie_gru
 from vias.agent.mentions import MentionIndex
+from vias.agent.prefix_states import LastSequenceStates
 
 # Without gradients, nn.GRU's C++ loop beats the trie's Python loop on small batches
 # (acting: one state; evaluation); from this many sequences on, the trie GRU is faster.
@@ -85,6 +86,9 @@ class TDQNNetwork(nn.Module):
     (``vias.agent.gru``: each distinct prefix once) for training and for large no-grad
     batches (target network), ``nn.GRU`` for small no-grad batches (acting);
     "native" always uses ``nn.GRU``. Both compute the same function of the same parameters.
+    One sequence without gradients on the CPU (acting) resumes from the prefix it shares
+    with the last one read so (``vias.agent.prefix_states``); ``forget_sequences()``
+    drops those states.
     """
 
     def __init__(
@@ -126,6 +130,7 @@ class TDQNNetwork(nn.Module):
         if mentions is not None and not self.conditioned:
             raise ValueError("mentions need conditioned heads")
         self.mentions = mentions
+        self._last_sequences = {"gru": LastSequenceStates(), "goal_gru": LastSequenceStates()}
         if mentions is not None:
             self.arg0_mention = nn.Linear(mentions.n_features, hidden_size, bias=False)
             self.arg1_mention = nn.Linear(mentions.n_features, hidden_size, bias=False)
@@ -154,6 +159,10 @@ class TDQNNetwork(nn.Module):
     def _run_gru(self, gru: nn.GRU, tokens: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
         """``gru``'s state after each sequence's last token: [B, hidden]."""
         needs_grad = torch.is_grad_enabled() and gru.weight_hh_l0.requires_grad
+        if not needs_grad and len(tokens) == 1 and tokens.device.type == "cpu":
+            name = "gru" if gru is self.gru else "goal_gru"
+            return self._last_sequences[name].final_state(gru, self.embedding,
+                                                          tokens[0, : int(lengths[0])])
         if self.recurrence == "native" or (not needs_grad and len(tokens) < NATIVE_BELOW):
             out, _ = gru(self.embedding(tokens))
             return out[torch.arange(len(tokens), device=tokens.device), lengths - 1]
@@ -170,6 +179,11 @@ class TDQNNetwork(nn.Module):
         else:
             gi = F.linear(self.embedding(flat_tokens), gru.weight_ih_l0, bias)
         return trie_gru(gi, gru.weight_hh_l0, b_hh[2 * hidden :], trie)
+
+    def forget_sequences(self) -> None:
+        """Drop the states kept for the next single sequence (``vias.agent.prefix_states``)."""
+        for states in self._last_sequences.values():
+            states.clear()
 
     def forward(self, tokens: torch.Tensor, lengths: torch.Tensor) -> Heads:
         z = F.relu(self.hidden(self.encode(tokens, lengths)))

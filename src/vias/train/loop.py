@@ -530,6 +530,8 @@ class Trainer:
 
     # -- checkpoints -----------------------------------------------------------------------
     def _checkpoint(self) -> None:
+        # a resumed run starts without the acting GRU's kept states; so does this one
+        self.learner.forget_sequences()
         payload = {
             "config": self.config.to_dict(),
             "step": self.step,
