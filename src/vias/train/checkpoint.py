@@ -1,7 +1,7 @@
 """Checkpoints that survive a crash: written to a temporary file, then renamed into place.
 
 A rename within one folder is atomic, so a run killed while saving leaves the previous
-checkpoint intact; ``latest`` always names a complete file. :func:`save_rotating` also
+checkpoint intact; every checkpoint file is complete. :func:`save_rotating` also
 keeps the checkpoint before it (``checkpoint.prev.pt`` beside ``checkpoint.pt``), so that a
 latest file damaged afterwards (a full disk, a bad copy) costs one checkpoint, not the run.
 
