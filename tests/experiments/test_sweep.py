@@ -88,8 +88,7 @@ def test_interrupted_sweep_resumes_and_finished_runs_are_skipped(tmp_path, tiny)
         assert time.monotonic() < deadline, "a killed worker kept its run folder"
         time.sleep(0.1)
     assert not RunFolder(folder).finished
-    # killed between the checkpoint's two renames, only checkpoint.prev.pt is there
-    assert RunFolder(folder).has_checkpoint
+    assert RunFolder(folder).checkpoint_path.is_file()  # at every moment of a save
 
     events = []
     summary = run_sweep(spec, out, workers=1, progress=events.append)

@@ -43,6 +43,40 @@ def test_a_damaged_latest_falls_back_to_the_previous_one(damage, tmp_path):
     assert f"resuming from {folder.previous_checkpoint_path} (step 80)" in warnings[0]
 
 
+@pytest.mark.parametrize("hard_links", [True, False])
+@pytest.mark.parametrize("killed_at", [1, 2])  # the rename onto previous, then onto latest
+def test_a_save_killed_midway_leaves_a_complete_latest(killed_at, hard_links, tmp_path,
+                                                        monkeypatch):
+    folder = RunFolder(tmp_path)
+    folder.save_checkpoint(_payload(80))
+    folder.save_checkpoint(_payload(160))
+    real_replace, renamed_onto = os.replace, []
+
+    def replace(source, target):
+        renamed_onto.append(target)
+        if len(renamed_onto) == killed_at:
+            raise KeyboardInterrupt  # stands for the SIGKILL: nothing after it runs
+        real_replace(source, target)
+
+    def no_link(source, target):
+        raise OSError(1, "hard links not supported here")
+
+    monkeypatch.setattr(os, "replace", replace)
+    if not hard_links:
+        monkeypatch.setattr(os, "link", no_link)
+    with pytest.raises(KeyboardInterrupt):
+        folder.save_checkpoint(_payload(240))
+    monkeypatch.undo()
+
+    assert [str(p) for p in renamed_onto] == [str(folder.previous_checkpoint_path),
+                                             str(folder.checkpoint_path)][:killed_at]
+    assert ckpt.read(folder.checkpoint_path)["step"] == 160
+    assert ckpt.read(folder.previous_checkpoint_path)["step"] == (80 if killed_at == 1 else 160)
+    folder.save_checkpoint(_payload(240))  # and the next save rotates as before
+    assert ckpt.read(folder.checkpoint_path)["step"] == 240
+    assert ckpt.read(folder.previous_checkpoint_path)["step"] == 160
+
+
 def test_after_a_fallback_the_next_save_keeps_the_good_previous_checkpoint(tmp_path):
     folder = RunFolder(tmp_path)
     folder.save_checkpoint(_payload(80))

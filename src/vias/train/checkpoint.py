@@ -1,7 +1,7 @@
 """Checkpoints that survive a crash: written to a temporary file, then renamed into place.
 
 A rename within one folder is atomic, so a run killed while saving leaves the previous
-checkpoint intact; every checkpoint file is complete. :func:`save_rotating` also
+checkpoint intact; ``latest`` always names a complete file. :func:`save_rotating` also
 keeps the checkpoint before it (``checkpoint.prev.pt`` beside ``checkpoint.pt``), so that a
 latest file damaged afterwards (a full disk, a bad copy) costs one checkpoint, not the run.
 
@@ -37,19 +37,34 @@ def save_atomic(payload: dict[str, Any], path: Path) -> None:
 
 def save_rotating(payload: dict[str, Any], latest: Path, previous: Path, *,
                   keep_latest: bool = True) -> None:
-    """Write ``payload`` to ``latest``, first renaming the current ``latest`` to
+    """Write ``payload`` to ``latest``, first making the current ``latest`` the new
     ``previous`` (unless ``keep_latest`` is false: a latest known to be damaged is
-    replaced, and ``previous`` stays). Every step is a rename of a complete, synced file;
-    a crash between the two renames leaves ``previous`` and the new temporary file."""
+    replaced, and ``previous`` stays). ``previous`` becomes a second name of the current
+    ``latest`` before the new file is renamed over ``latest``, so ``latest`` names a
+    complete checkpoint at every moment: a crash in between leaves the same checkpoint
+    under both names."""
     temporary = _write_temporary(payload, latest)
-    if keep_latest and latest.is_file():
-        try:
-            os.replace(latest, previous)
-        except BaseException:
-            temporary.unlink(missing_ok=True)
-            raise
+    try:
+        if keep_latest and latest.is_file():
+            _replace(_second_name(latest, previous), previous)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
     _replace(temporary, latest)
     _sync_folder(latest.parent)
+
+
+def _second_name(path: Path, target: Path) -> Path:
+    """A temporary file beside ``target`` with the bytes of ``path``: a hard link, or a
+    synced copy where the file system has none."""
+    staged = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+    staged.unlink(missing_ok=True)
+    try:
+        os.link(path, staged)
+        return staged
+    except OSError:
+        staged.unlink(missing_ok=True)
+    return _write_synced(target, "wb", lambda handle: handle.write(path.read_bytes()))
 
 
 def _replace(temporary: Path, path: Path) -> None:
