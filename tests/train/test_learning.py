@@ -9,15 +9,20 @@ from vias.train.config import RunConfig
 from vias.train.loop import train
 
 
-def _success_curve(config: RunConfig, out: str) -> list[float]:
-    return [row["success_rate"] for row in train(config, out, quiet=True).metrics]
+def _evaluations(config: RunConfig, out: str) -> list[dict]:
+    return train(config, out, quiet=True).metrics
 
 
-def _in_two_processes(configs: list[RunConfig], tmp_path) -> np.ndarray:
-    """[seed, evaluation] success of each config's run, two runs at a time."""
+def _in_two_processes(configs: list[RunConfig], tmp_path) -> list[list[dict]]:
+    """The evaluation rows of each config's run, two runs at a time."""
     with multiprocessing.get_context("spawn").Pool(2) as pool:
-        return np.array(pool.starmap(_success_curve, [
-            (config, str(tmp_path / f"seed{config.seed}")) for config in configs]))
+        return pool.starmap(_evaluations, [
+            (config, str(tmp_path / f"seed{config.seed}")) for config in configs])
+
+
+def _column(runs: list[list[dict]], field: str) -> np.ndarray:
+    """[seed, evaluation] values of one metric."""
+    return np.array([[row[field] for row in rows] for rows in runs])
 
 
 @pytest.mark.slow
@@ -31,19 +36,9 @@ def test_tdqn_learns_setup_table_from_rewards_alone(tmp_path):
     # (benchmarks/learning_check.py, docs/speed.md "Session 18").
     configs = [RunConfig(task="setup-table", method="tdqn", steps=10_000, eval_every=500,
                          seed=seed, protocol="heldout") for seed in (0, 1, 2)]
-    success = _in_two_processes(configs, tmp_path)
+    success = _column(_in_two_processes(configs, tmp_path), "success_rate")
     assert (success[:, 0] == 0.0).all(), success  # an untrained greedy policy never finishes
     assert success[:, -4:].mean() >= 0.25, success
-
-
-@pytest.mark.slow
-def test_vis_with_the_exact_oracle_starts_warm(tmp_path):
-    config = RunConfig(task="setup-table", method="tdqn-vis", critic="oracle", steps=0,
-                       eval_episodes=20, seed=0)
-    (row,) = train(config, tmp_path / "vis", quiet=True).metrics
-    assert row["step"] == 0
-    assert row["success_rate"] >= 0.9
-    assert row["mean_length"] <= 1.5 * row["optimal_length"]
 
 
 @pytest.mark.slow
@@ -51,10 +46,15 @@ def test_vis_with_the_exact_oracle_keeps_its_head_start_when_td_begins(tmp_path)
     # The onset dip (docs/onset-dip.md): with a fresh Adam the first TD update moved every
     # weight by about lr, and one update took Prepare Food from 0.97 to 0.47. The method
     # guarantees the mean over seeds, not one seed's float path: 3 seeds, 30 episodes per
-    # evaluation, two processes. Measured drop with the defaults: 0.01.
+    # evaluation, two processes. Measured drop with the defaults: 0.01. Step 0 is also the
+    # warm start itself: the greedy policy of the critic-fitted network finishes, and near
+    # the shortest plan (measured: 1.17-1.24 x optimal, docs/results/head-start/paper).
     configs = [RunConfig(task="prepare-food", method="tdqn-vis", critic="oracle", steps=1500,
                          eval_every=250, eval_episodes=30, seed=seed) for seed in (0, 1, 2)]
-    curves = _in_two_processes(configs, tmp_path)
+    runs = _in_two_processes(configs, tmp_path)
+    curves = _column(runs, "success_rate")
     mean = curves.mean(0)
     assert mean[0] >= 0.9, curves
+    length_ratio = _column(runs, "mean_length")[:, 0] / _column(runs, "optimal_length")[:, 0]
+    assert length_ratio.mean() <= 1.5, length_ratio
     assert mean[1:].min() >= mean[0] - 0.15, curves  # the old defaults dropped 0.49
