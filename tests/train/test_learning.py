@@ -48,7 +48,7 @@ def test_vis_with_the_exact_oracle_keeps_its_head_start_when_td_begins(tmp_path)
     # guarantees the mean over seeds, not one seed's float path: 3 seeds, 30 episodes per
     # evaluation, two processes. Measured drop with the defaults: 0.01. Step 0 is also the
     # warm start itself: the greedy policy of the critic-fitted network finishes, and near
-    # the shortest plan (measured: 1.17-1.24 x optimal, docs/results/head-start/paper).
+    # the shortest plan (measured: 1.03-1.22 x optimal, docs/results/head-start-avg/paper).
     configs = [RunConfig(task="prepare-food", method="tdqn-vis", critic="oracle", steps=1500,
                          eval_every=250, eval_episodes=30, seed=seed) for seed in (0, 1, 2)]
     runs = _in_two_processes(configs, tmp_path)
