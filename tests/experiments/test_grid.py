@@ -187,7 +187,7 @@ def test_bad_config_files(tmp_path):
 def test_shipped_configs_load():
     configs = shipped_configs()
     for name in ("ablation-beta", "ablation-query-every", "critic-quality",
-                 "ablation-beta-schedule", "paper-figure2"):
+                 "ablation-beta-schedule", "paper-figure2", "heldout"):
         assert name in configs
         spec = load_sweep_file(name)
         assert spec.expand()
@@ -202,6 +202,12 @@ def test_shipped_configs_load():
     assert load_sweep_file("ablation-beta").name == "ablation-beta"
     paper = load_sweep_file("paper-figure2")
     assert len(paper.expand()) == 3 * 10 * 6
+    heldout = load_sweep_file("heldout").expand()
+    cells = {(run.method, run.critic) for run in heldout}
+    assert cells == {("tdqn", None), ("tdqn-vias", "minilm"), ("tdqn-vias", "oracle:0.05")}
+    assert len(heldout) == 3 * 10 * len(cells)
+    assert {(run.config.protocol, run.config.eval_episodes) for run in heldout} == {
+        ("heldout", 30)}
 
 
 def test_command_line_round_trip(tmp_path):
