@@ -13,7 +13,11 @@ TDQN's AUC, LLM-greedy's success, and the checks:
 - ``random``: AUC >= TDQN's - 0.05;
 - ``minilm``: AUC >= TDQN's - 0.05 (point 3) and >= TDQN's (point 4).
 
-A cell with fewer seeds than asked says so; nothing is checked where no seed is complete.
+The checks compare means; the column "VIAS - TDQN AUC" says how sure each comparison is: the
+mean of the per-seed differences (seed s of TDQN+VIAS against seed s of TDQN), the 95%
+bootstrap interval of that mean (seeds resampled), and on how many seeds VIAS is ahead /
+behind. A cell with fewer seeds than asked says so; nothing is checked where no seed is
+complete.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vias.experiments.analysis import Run, load_runs, normalised_auc
+from vias.experiments.analysis import Run, bootstrap_band, load_runs, normalised_auc
 from vias.experiments.grid import parse_seeds
 from vias.home.tasks import TASKS
 
@@ -36,6 +40,15 @@ def by_cell(runs: list[Run], steps: int) -> dict[tuple, dict[int, Run]]:
             key = (run.config.task, run.config.method, run.critic)
             cells.setdefault(key, {})[run.config.seed] = run
     return cells
+
+
+def paired_difference(vias_aucs: list[float], tdqn_aucs: list[float]) -> str:
+    """'mean [low, high], a+ b-': the mean per-seed AUC difference, its 95% bootstrap
+    interval, and the seeds on which VIAS is ahead (a) and behind (b) by more than 0.005."""
+    differences = np.asarray(vias_aucs) - np.asarray(tdqn_aucs)
+    mean, low, high = (float(v[0]) for v in bootstrap_band(differences))
+    ahead, behind = int((differences > 0.005).sum()), int((differences < -0.005).sum())
+    return f"{mean:+.3f} [{low:+.3f}, {high:+.3f}], {ahead}+ {behind}-"
 
 
 def checks(critic: str, final: float, auc: float, tdqn_auc: float, greedy: float) -> list[str]:
@@ -71,8 +84,9 @@ def main(argv: list[str] | None = None) -> int:
                      key=lambda c: (not c.startswith("oracle"), c))
     print(f"TDQN+VIAS against TDQN and LLM-greedy, {args.steps} steps, seeds {args.seeds} where "
           "every method of the row has finished; mean over those seeds.\n")
-    print("| task | critic | seeds | VIAS AUC | VIAS final | TDQN AUC | LLM-greedy | checks |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| task | critic | seeds | VIAS AUC | VIAS final | TDQN AUC | VIAS - TDQN AUC | "
+          "LLM-greedy | checks |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for critic in critics:
         for task in TASKS:
             vias = cells.get((task, "tdqn-vias", critic), {})
@@ -83,9 +97,10 @@ def main(argv: list[str] | None = None) -> int:
                       if s in vias and s in tdqn and (s in greedy or not oracle)]
             if not common:
                 continue
-            auc = np.mean([normalised_auc(vias[s].steps, vias[s].success) for s in common])
+            vias_aucs = [normalised_auc(vias[s].steps, vias[s].success) for s in common]
+            tdqn_aucs = [normalised_auc(tdqn[s].steps, tdqn[s].success) for s in common]
+            auc, tdqn_auc = float(np.mean(vias_aucs)), float(np.mean(tdqn_aucs))
             final = np.mean([vias[s].success[-1] for s in common])
-            tdqn_auc = np.mean([normalised_auc(tdqn[s].steps, tdqn[s].success) for s in common])
             known = [greedy[s].success[-1] for s in common if s in greedy]
             greedy_success = float(np.mean(known)) if known else float("nan")
             shown = ",".join(map(str, common))
@@ -93,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
                 shown += f" (of {len(seeds)})"
             greedy_cell = f"{greedy_success:.2f}" if known else "—"
             print(f"| {task} | {critic} | {shown} | {auc:.2f} | {final:.2f} | {tdqn_auc:.2f} | "
-                  f"{greedy_cell} | "
+                  f"{paired_difference(vias_aucs, tdqn_aucs)} | {greedy_cell} | "
                   f"{'; '.join(checks(critic, final, auc, tdqn_auc, greedy_success))} |")
     return 0
 
