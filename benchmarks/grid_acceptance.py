@@ -17,7 +17,8 @@ The checks compare means; the column "VIAS - TDQN AUC" says how sure each compar
 mean of the per-seed differences (seed s of TDQN+VIAS against seed s of TDQN), the 95%
 bootstrap interval of that mean (seeds resampled), and on how many seeds VIAS is ahead /
 behind. A cell with fewer seeds than asked says so; nothing is checked where no seed is
-complete.
+complete. A second table gives the paper's five methods with minilm side by side: mean AUC
+over the seeds given where all five have finished.
 """
 
 from __future__ import annotations
@@ -110,7 +111,30 @@ def main(argv: list[str] | None = None) -> int:
             print(f"| {task} | {critic} | {shown} | {auc:.2f} | {final:.2f} | {tdqn_auc:.2f} | "
                   f"{paired_difference(vias_aucs, tdqn_aucs)} | {greedy_cell} | "
                   f"{'; '.join(checks(critic, final, auc, tdqn_auc, greedy_success))} |")
+    print_paper_methods(cells, seeds, args.seeds)
     return 0
+
+
+PAPER_CELLS = (("tdqn", None), ("tdqn-rs", "minilm"), ("tdqn-vis", "minilm"),
+               ("tdqn-vas", "minilm"), ("tdqn-vias", "minilm"))
+
+
+def print_paper_methods(cells: dict[tuple, dict[int, Run]], seeds: list[int], shown: str
+                        ) -> None:
+    """Mean AUC of the paper's five methods (minilm) per task, over their common seeds."""
+    print(f"\nThe paper's methods with minilm, mean AUC over the seeds of {shown} where all five "
+          "have finished.\n")
+    print("| task | seeds | " + " | ".join(m for m, _ in PAPER_CELLS) + " |")
+    print("|---|---|" + "---|" * len(PAPER_CELLS))
+    for task in TASKS:
+        runs = [cells.get((task, method, critic), {}) for method, critic in PAPER_CELLS]
+        common = [s for s in seeds if all(s in cell for cell in runs)]
+        if not common:
+            continue
+        aucs = [np.mean([normalised_auc(cell[s].steps, cell[s].success) for s in common])
+                for cell in runs]
+        print(f"| {task} | {','.join(map(str, common))} | "
+              + " | ".join(f"{a:.2f}" for a in aucs) + " |")
 
 
 if __name__ == "__main__":
