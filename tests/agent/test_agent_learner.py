@@ -382,6 +382,18 @@ def test_trust_scales_the_critics_terms():
         torch.testing.assert_close(x, y)
 
 
+def test_vas_trust_scales_lambda_alone():
+    rng = np.random.default_rng(8)
+    batch = random_batch(9, f=0.7)
+    init = _init_buffer(rng).batch(np.arange(4))
+    split, same = learner(vas_lambda=2.0, init_weight=3.0), learner(vas_lambda=2.0,
+                                                                    init_weight=1.5)
+    a, b = split.update(batch, init, trust=0.5, vas_trust=1.0), same.update(batch, init)
+    assert a["loss"] == pytest.approx(b["loss"], rel=1e-6)
+    for x, y in zip(params(split.online), params(same.online), strict=True):
+        torch.testing.assert_close(x, y)
+
+
 def test_init_weight_keeps_d_init_in_the_loss_and_zero_is_exactly_the_paper():
     rng = np.random.default_rng(6)
     batch = random_batch(7)

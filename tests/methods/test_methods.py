@@ -235,6 +235,28 @@ def test_a_critic_whose_values_are_not_returns_is_trusted_less(tmp_path, tiny):
     assert trainer.vis_summary["critic_trust"] == 1.0
 
 
+@pytest.mark.parametrize("kind", ["consistency", "consistency-init"])
+def test_consistency_init_fades_d_init_and_keeps_vas_whole(tmp_path, tiny, kind):
+    from vias.train.loop import Trainer
+
+    config = tiny(method="tdqn-vias", critic="oracle:0.3", steps=120)
+    config.agent.critic_trust = kind
+    trainer = Trainer(config, tmp_path, quiet=True)
+    seen = []
+    update = trainer.learner.update
+
+    def recording(batch, init=None, trust=1.0, pairs=None, vas_trust=None):
+        seen.append((trust, vas_trust))
+        return update(batch, init, trust, pairs, vas_trust)
+
+    trainer.learner.update = recording
+    trainer.run()
+    trust = trainer.vis_summary["critic_trust"]
+    assert 0 < trust < 0.5 and seen
+    expected_vas = 1.0 if kind == "consistency-init" else trust
+    assert set(seen) == {(trust, expected_vas)}
+
+
 def test_vis_trust_shrinks_the_fit_towards_the_fresh_value_by_the_critics_trust(tmp_path, tiny):
     from vias.train.loop import Trainer
 

@@ -14,7 +14,7 @@ POLICIES = ("softmax", "epsilon_greedy", "greedy")
 BETA_SCHEDULES = ("constant", "adaptive")
 CRITIC_FITS = ("action", "heads")
 VAS_ACTIONS = ("taken", "admissible")
-TRUST_KINDS = ("consistency", "constant")
+TRUST_KINDS = ("consistency", "constant", "consistency-init")
 CRITIC_DECAYS = ("constant", "visits", "schedule")
 HEAD_KINDS = ("conditioned", "independent")
 
@@ -105,7 +105,8 @@ class AgentConfig:
     critic_trust: str = _training(
         "\"consistency\": the critic's terms in training (lambda, init_weight) x "
         "exp(-(e / trust_tolerance)^2), e its own Bellman residual over VIS's "
-        "collection (values that are not returns fade); \"constant\": as given",
+        "collection (values that are not returns fade); \"consistency-init\": only "
+        "init_weight fades so, VAS's lambda stays whole; \"constant\": as given",
         "consistency",
     )
     trust_tolerance: float = _help(

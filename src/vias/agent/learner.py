@@ -109,10 +109,12 @@ class TDQNLearner:
 
     # ---------------------------------------------------------------- learning
     def update(self, batch: Batch, init: InitBatch | None = None,
-               trust: float = 1.0, pairs: CriticPairWeights | None = None) -> dict[str, Any]:
+               trust: float = 1.0, pairs: CriticPairWeights | None = None,
+               vas_trust: float | None = None) -> dict[str, Any]:
         """One gradient step on a replay batch (and, with ``init``, on a sample of D_init).
-        ``trust`` scales the critic's terms, vas_lambda and init_weight; ``pairs`` weighs
-        them per (o, a) pair (``vias.methods.evidence``).
+        ``trust`` scales the critic's terms, init_weight and vas_lambda (``vas_trust``, where
+        given, scales vas_lambda instead); ``pairs`` weighs them per (o, a) pair
+        (``vias.methods.evidence``).
 
         Returns floats, all from before the step: ``loss`` (the minimised total), ``td_loss``
         (mean per-head Huber term), ``vas_loss`` (mean (f - Q)^2 / 2 over the transitions with
@@ -163,7 +165,8 @@ class TDQNLearner:
         else:
             vas, known = losses.vas_loss(head_q, mask, batch.f, cfg.critic_fit,
                                          None if pairs is None else pairs.taken.to(self.device))
-        weights = losses.vas_weights(batch.f, y, trust * cfg.vas_lambda, cfg.beta_schedule,
+        vas_lambda = (trust if vas_trust is None else vas_trust) * cfg.vas_lambda
+        weights = losses.vas_weights(batch.f, y, vas_lambda, cfg.beta_schedule,
                                      cfg.adaptive_tolerance)
         per_sample = td + weights * vas  # Eq. 4 as a loss
         loss = (batch.weights * per_sample).mean()

@@ -302,9 +302,10 @@ class Trainer:
     def _learn(self) -> None:
         agent = self.config.agent
         batch = self.replay.sample(agent.batch_size, self.replay_rng)
-        init, trust = None, self._critic_trust()
-        if agent.critic_decay == "schedule":
-            trust *= 0.5 ** (self.step / agent.critic_half_life)
+        decay = (0.5 ** (self.step / agent.critic_half_life)
+                 if agent.critic_decay == "schedule" else 1.0)
+        init, trust = None, self._critic_trust() * decay
+        vas_trust = decay if agent.critic_trust == "consistency-init" else trust
         if self.init_buffer is not None and agent.init_weight * trust > 0:
             init = self.init_buffer.sample(agent.init_batch, self.init_rng)
         pairs = None
@@ -314,7 +315,7 @@ class Trainer:
             pairs = CriticPairWeights(admissible, taken, None if init is None else
                                       evidence.init_critic_weights(self.visits, init,
                                                                    agent.prior_visits))
-        stats = self.learner.update(batch, init, trust, pairs)
+        stats = self.learner.update(batch, init, trust, pairs, vas_trust)
         self.replay.update_priorities(batch.indices, stats.pop("td_errors"))
         self.train_stats.append(stats)
 
@@ -423,17 +424,20 @@ class Trainer:
             f"{int(summary['vis_observations'])} observations in "
             f"{int(summary['vis_updates_run'])} updates, loss "
             f"{summary['vis_loss_first']:.4f} -> {summary['vis_loss_last']:.4f}; the critic's "
-            f"Bellman residual {summary['critic_consistency']:.3f}, so its terms weigh "
-            f"x{summary['critic_trust']:.2f} in training"
+            f"Bellman residual {summary['critic_consistency']:.3f}, so "
+            + ("D_init's term weighs" if self.config.agent.critic_trust == "consistency-init"
+               else "its terms weigh")
+            + f" x{summary['critic_trust']:.2f} in training"
             + (f"; the fit's residual {summary['vis_fitted_consistency']:.3f}, so its values "
                f"shrink x{summary['vis_value_trust']:.2f} around {summary['vis_prior']:.3f}"
                if prior is not None else "")
         )
 
     def _critic_trust(self) -> float:
-        """The factor of the critic's terms in training (lambda, init_weight): 1, faded by the
-        critic's own Bellman residual under the ``consistency`` kind, so that values that are
-        not returns do not hold the learner back. 1 when no residual was measured (no VIS)."""
+        """The factor of the critic's terms in training (lambda, init_weight; init_weight
+        alone under ``consistency-init``): 1, faded by the critic's own Bellman residual, so
+        that values that are not returns do not hold the learner back. 1 under ``constant``
+        and where no residual was measured (no VIS)."""
         agent = self.config.agent
         residual = (self.vis_summary or {}).get("critic_consistency", float("nan"))
         if agent.critic_trust == "constant":
