@@ -10,6 +10,8 @@ Valid forms:
   standard deviation SIGMA (not a language model).
 * ``random`` - uniform-random values in [0, 1] (not a language model): the floor of
   critic quality.
+* ``constant:C`` - the value C in [0, 1] for every action (not a language model): a
+  control that ranks nothing, to tell a critic's level apart from its knowledge.
 
 Every critic made here is wrapped by the answer cache
 (:class:`~vias.critics.cache.CachedCritic`). Unless ``offline`` or ``check=False``,
@@ -31,7 +33,7 @@ from vias.critics.cache import CachedCritic, CriticCache
 __all__ = ["SPEC_FORMS", "make_critic", "make_inner_critic", "parse_spec"]
 
 SPEC_FORMS = ("minilm", "openai:MODEL", "llamacpp", "llamacpp:PATH.gguf", "oracle", "oracle:SIGMA",
-              "random")
+              "random", "constant:C")
 
 
 def _forms() -> str:
@@ -143,12 +145,29 @@ def _random(arg: str, spec: str, offline: bool, options: dict[str, Any]) -> Crit
     return RandomCritic(**options)
 
 
+def _constant(arg: str, spec: str, offline: bool, options: dict[str, Any]) -> Critic:
+    try:
+        value = float(arg)
+    except ValueError:
+        raise CriticUnavailable(
+            f"constant:C needs a value C in [0, 1], e.g. constant:0.5; got {spec!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise CriticUnavailable(f"constant:C needs C in [0, 1] (values are returns), got {spec!r}")
+    from vias.critics.constant_critic import ConstantCritic
+
+    options.pop("seed", None)  # deterministic
+    options.pop("gamma", None)  # the value does not depend on the discount
+    _check_options(ConstantCritic, options, spec)
+    return ConstantCritic(value, **options)
+
+
 _FACTORIES: dict[str, Callable[[str, str, bool, dict[str, Any]], Critic]] = {
     "minilm": _minilm,
     "openai": _openai,
     "llamacpp": _llamacpp,
     "oracle": _oracle,
     "random": _random,
+    "constant": _constant,
 }
 
 

@@ -36,7 +36,8 @@ CURVE_METHODS = ("tdqn-vis", "tdqn-vias")
 QUALITY_STATES = 200
 QUALITY_SEED = 0
 AXES = ("spearman", "top1")
-FREE_CRITICS = ("minilm", "oracle", "random")  # asked even when measuring offline: no cost
+# asked even when measuring offline: no cost
+FREE_CRITICS = ("minilm", "oracle", "random", "constant")
 
 
 class CurveError(ValueError):

@@ -200,10 +200,10 @@ def parse_critics(value: Any) -> list[str]:
 
 def is_language_model(critic: str | None) -> bool:
     """Whether a critic spec names a language model (the oracle is a planner stand-in, the
-    random critic a floor)."""
+    random critic a floor, the constant critic a control)."""
     if critic is None:
         return False
-    return critic.strip().partition(":")[0].lower() not in ("oracle", "random")
+    return critic.strip().partition(":")[0].lower() not in ("oracle", "random", "constant")
 
 
 # -- config fields --------------------------------------------------------------------------

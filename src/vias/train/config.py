@@ -172,7 +172,8 @@ class RunConfig:
                       default="setup-table")
     method: str = _help(f"method: {', '.join(METHODS)}", default="tdqn")
     critic: str = _help(
-        "critic spec: minilm, oracle[:SIGMA], openai:MODEL, llamacpp[:PATH.gguf]",
+        "critic spec: minilm, oracle[:SIGMA], openai:MODEL, llamacpp[:PATH.gguf], random, "
+        "constant:C",
         default="minilm",
     )
     seed: int = _help("seed of every random generator of the run", default=0)
