@@ -98,3 +98,16 @@ def test_a_state_saved_before_shrinking_existed_loads_unshrunk_and_bad_trust_is_
     for prior, trust in ((0.0, 1.5), (0.0, -0.1), (float("nan"), 0.5)):
         with pytest.raises(ValueError, match="shrink"):
             buffer.shrink(prior, trust)
+
+
+def test_mean_value_is_the_mean_answer_over_every_stored_pair_before_any_shrink():
+    from vias.agent.replay.init_buffer import InitBuffer
+
+    buffer = InitBuffer()
+    buffer.add(np.array([1, 2]), np.array([[0, 1, 2], [1, 1, 1]]), np.array([0.2, np.nan]))
+    buffer.add(np.array([3]), np.array([[0, 0, 0], [2, 2, 2]]), np.array([0.5, 0.8]))
+    assert buffer.mean_value() == pytest.approx(0.5)  # (0.2 + 0.5 + 0.8) / 3, NaN dropped
+    buffer.shrink(0.0, 0.5)
+    assert buffer.mean_value() == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="empty"):
+        InitBuffer().mean_value()

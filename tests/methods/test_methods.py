@@ -290,6 +290,53 @@ def test_vis_trust_shrinks_the_fit_towards_the_fresh_value_by_the_critics_trust(
                                    np.arange(len(buffer))).f.numpy() - prior), atol=1e-6)
 
 
+def test_vis_prior_critic_shrinks_the_same_fit_towards_the_critics_mean_answer(tmp_path, tiny):
+    """The same collection and fit as the default prior; only the value shrunk towards
+    differs: the mean of D_init's answers, so an untrusted fit keeps the answers' level."""
+    from vias.train.loop import Trainer
+
+    trainers = {}
+    for prior_kind in ("network", "critic"):
+        config = tiny(method="tdqn-vis", critic="oracle:0.3", steps=0)
+        config.shaping.vis_prior = prior_kind
+        trainers[prior_kind] = Trainer(config, tmp_path / prior_kind, quiet=True)
+        trainers[prior_kind].run()
+    network, critic = trainers["network"], trainers["critic"]
+    buffer = critic.init_buffer
+    answers = np.concatenate(buffer.values)
+    assert critic.vis_summary["vis_prior"] == pytest.approx(answers.mean())
+    assert critic.vis_summary["vis_prior"] != pytest.approx(network.vis_summary["vis_prior"])
+    trust = critic.vis_summary["vis_value_trust"]
+    assert trust == pytest.approx(network.vis_summary["vis_value_trust"])
+    assert (buffer.prior, buffer.trust) == (critic.vis_summary["vis_prior"], trust)
+    rows = slice(0, len(buffer))
+    # both runs fitted the same values v, then one shrank them to p + trust (v - p) with its p
+    unshrunk = {}
+    for kind, trainer in trainers.items():
+        p = trainer.vis_summary["vis_prior"]
+        q = trainer.learner.q_values(buffer.obs[rows], buffer.actions[rows])
+        unshrunk[kind] = [p + (values - p) / trust for values in q]
+    for a, b in zip(unshrunk["network"], unshrunk["critic"], strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-4)
+    fitted_mean = np.mean(np.concatenate(
+        critic.learner.q_values(buffer.obs[rows], buffer.actions[rows])))
+    assert abs(fitted_mean - answers.mean()) < abs(fitted_mean - network.vis_summary["vis_prior"])
+
+
+def test_vis_prior_is_checked_and_enters_the_vis_share_key_only_when_changed(tiny):
+    from vias.train.vis_share import vis_key
+
+    config = tiny(method="tdqn-vis", critic="oracle:0.3")
+    default_key = vis_key(config)
+    config.shaping.vis_prior = "network"
+    assert vis_key(config) == default_key
+    config.shaping.vis_prior = "critic"
+    assert vis_key(config) != default_key
+    config.shaping.vis_prior = "zero"
+    with pytest.raises(ValueError, match="vis_prior must be one of network, critic"):
+        config.shaping.validate()
+
+
 def test_vis_averaging_ends_vis_with_the_average_of_its_weights(tmp_path, tiny):
     """tau 1 averages nothing: the same run as without it, bit for bit; a smaller tau ends
     VIS elsewhere, the same collection and fit but averaged weights."""

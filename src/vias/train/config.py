@@ -37,6 +37,7 @@ def _help(text: str, **kwargs) -> Any:
 
 # A field that a saved config lacks was written by code from before the field: it means what
 # that code did, not today's default (a run of that code must not pass for one of today's).
+VIS_PRIORS = ("network", "critic")
 SHAPING_BEFORE_IT_EXISTED = {"vis_trust": False, "vis_averaging": 0.0, "vis_collect_patience": None}
 
 
@@ -94,6 +95,13 @@ class ShapingConfig:
         "(false: the fit as it is, the paper)",
         default=True,
     )
+    vis_prior: str = _help(
+        "VIS, with vis_trust: the value the fit shrinks towards, \"network\" (the fresh "
+        "network's mean Q over D_init: an untrusted critic leaves the values TD starts from) "
+        "or \"critic\" (the critic's mean answer over D_init: an untrusted ranking drops, "
+        "the level of the answers stays)",
+        default="network",
+    )
     vis_averaging: float = _help(
         "VIS: tau of a Polyak average of the weights over all of VIS's updates (the plain "
         "mean of the first 1 / tau), which VIS ends with (the greedy policy at step 0 and "
@@ -149,6 +157,9 @@ class ShapingConfig:
         if not 0.0 <= self.vis_min_improvement < 1.0:
             raise ValueError("vis_min_improvement must be in [0, 1), got "
                              f"{self.vis_min_improvement}")
+        if self.vis_prior not in VIS_PRIORS:
+            raise ValueError(f"vis_prior must be one of {', '.join(VIS_PRIORS)}, "
+                             f"got {self.vis_prior!r}")
         if not 0.0 <= self.vis_averaging <= 1.0:
             raise ValueError(f"vis_averaging must be in [0, 1], got {self.vis_averaging}")
         if not 0 < self.vis_holdout <= 0.5:

@@ -377,7 +377,9 @@ class Trainer:
             answers = {s.query.observation: v for s, v in zip(samples, values, strict=True)}
             admissible = {s.query.observation: s.admissible_ids for s in samples}
             self.init_buffer = init_buffer(self.tokenizer, samples, values)
-        prior = mean_value(self.learner, self.init_buffer) if shaping.vis_trust else None
+        shrinks = shaping.vis_trust
+        prior = (mean_value(self.learner, self.init_buffer)
+                 if shrinks and shaping.vis_prior == "network" else None)
         with timer.phase("vis_updates"):
             summary = pretrain(
                 self.learner, self.init_buffer, shaping.vis_updates, shaping.vis_batch,
@@ -409,7 +411,9 @@ class Trainer:
         self.learner.finish_pretraining()  # the average of the weights, with vis_averaging
         summary["vis_rounds"] = float(shaping.vis_rounds)
         summary["critic_consistency"] = critic_consistency(steps, answers, self.config.agent.gamma)
-        if prior is not None:  # the fit kept whole, then shrunk as far as it is trusted
+        if shrinks:  # the fit kept whole, then shrunk as far as it is trusted
+            if shaping.vis_prior == "critic":
+                prior = self.init_buffer.mean_value()
             fitted = critic_consistency(
                 steps, fitted_values(self.learner, self.tokenizer, admissible),
                 self.config.agent.gamma)
@@ -430,7 +434,7 @@ class Trainer:
             + f" x{summary['critic_trust']:.2f} in training"
             + (f"; the fit's residual {summary['vis_fitted_consistency']:.3f}, so its values "
                f"shrink x{summary['vis_value_trust']:.2f} around {summary['vis_prior']:.3f}"
-               if prior is not None else "")
+               if shrinks else "")
         )
 
     def _critic_trust(self) -> float:

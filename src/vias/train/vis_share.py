@@ -39,6 +39,7 @@ SHAPING_FIELDS = ("vis_observations", "vis_epsilon", "vis_episode_steps", "vis_u
 STOP_FIELDS = ("vis_patience", "vis_holdout", "vis_check_every", "vis_min_improvement",
                "vis_collect_patience")
 AVERAGING_FIELDS = ("vis_averaging",)  # in the key only where VIS averages its weights
+PRIOR_FIELDS = ("vis_prior",)  # in the key only where the fit shrinks to the critic's mean
 
 
 def vis_key(config: RunConfig) -> str:
@@ -59,7 +60,8 @@ def vis_key(config: RunConfig) -> str:
                   if name not in training_only_fields()},
         "shaping": {name: getattr(shaping, name) for name in SHAPING_FIELDS + (
             STOP_FIELDS if shaping.vis_patience or shaping.vis_collect_patience else ()) + (
-            AVERAGING_FIELDS if shaping.vis_averaging else ())},
+            AVERAGING_FIELDS if shaping.vis_averaging else ()) + (
+            PRIOR_FIELDS if shaping.vis_prior != "network" else ())},
         "demos_sha256": hashlib.sha256(demos).hexdigest(),
     }
     text = json.dumps(payload, sort_keys=True, default=str)

@@ -84,6 +84,12 @@ class InitBuffer:
     def n_pairs(self) -> int:
         return sum(len(a) for a in self.actions)
 
+    def mean_value(self) -> float:
+        """The critic's mean answer over every stored pair (as answered, before ``shrink``)."""
+        if not self.values:
+            raise ValueError("D_init is empty: no answers to average")
+        return float(np.mean(np.concatenate(self.values)))
+
     def batch(self, rows: np.ndarray) -> InitBatch:
         rows = np.asarray(rows, dtype=np.int64)
         tokens, lengths = pad_sequences([self.obs[r] for r in rows])
