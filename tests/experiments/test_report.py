@@ -240,3 +240,27 @@ def test_legend_columns_fit_the_figure_width():
     assert columns * (max(map(len, long)) + 6) <= 6.0 * 12
     short = ["TDQN", "TDQN+RS", "TDQN+VIS", "TDQN+VAS", "TDQN+VIAS", "LLM-greedy"]
     assert _legend_columns(short, 13.8) == 6  # three panels: one row
+
+
+def test_a_mixed_critic_folder_also_gets_the_papers_figure_per_language_model(tmp_path, tiny):
+    runs = tmp_path / "runs"
+    curve = [(0, 0.0), (500, 0.4), (1000, 0.8)]
+    fake_run(tiny, runs / "setup-table/tdqn/none/seed0", curve, method="tdqn", steps=1000)
+    for method in ("tdqn-vias", "tdqn-vas"):
+        fake_run(tiny, runs / f"setup-table/{method}/minilm/seed0", curve, method=method,
+                 critic="minilm", steps=1000)
+    fake_run(tiny, runs / "setup-table/tdqn-vias/oracle-0.05/seed0", [(0, 1.0), (1000, 1.0)],
+             method="tdqn-vias", critic="oracle:0.05", steps=1000)
+    fake_run(tiny, runs / "setup-table/tdqn-rs/hash/seed0", curve, method="tdqn-rs",
+             critic="hash", steps=1000)  # one shaped method with this critic: no figure
+    result = write_report(runs, tmp_path / "report")
+    report = tmp_path / "report"
+    assert (report / "ablation.png").is_file()
+    assert (report / "figure2-minilm.png").is_file() and (report / "figure2-minilm.svg").is_file()
+    assert not list(report.glob("figure2-hash*")) and not (report / "figure2.png").exists()
+    markdown = result.markdown.read_text()
+    assert "(figure2-minilm.png)" in markdown
+    assert "Figure 2: the paper's methods with critic minilm" in markdown
+    svg = (report / "figure2-minilm.svg").read_text()
+    assert "TDQN+VAS" in svg and "TDQN+VIAS" in svg and "oracle:0.05" not in svg
+    assert "TDQN+RS" not in svg

@@ -7,7 +7,9 @@ writes into ``report/``:
 - ``figure2.png`` / ``.svg``: one panel per task, success rate against environment steps,
   mean over seeds with a 95% bootstrap band over seeds, one line per method, LLM-greedy as a
   dashed horizontal reference. A folder whose runs differ by critic or by a varied setting
-  (an ablation sweep) gets ``ablation.png`` / ``.svg`` instead, one line per variant;
+  (an ablation sweep) gets ``ablation.png`` / ``.svg`` instead, one line per variant, and
+  beside it ``figure2-<critic>.png`` / ``.svg`` for each language-model critic that two or
+  more of the paper's shaped methods ran with: TDQN, those methods and LLM-greedy alone;
 - ``report.md`` and a self-contained ``report.html`` (figures embedded as PNG): the
   figures; Table 2 (final success of TDQN+VIAS by critic and task, next to the paper's
   numbers, which are marked as the paper's); sample efficiency per task and method (success
@@ -34,7 +36,7 @@ import json
 import os
 import platform
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -60,7 +62,7 @@ from vias.experiments.curve import (
     predict,
     save_curve,
 )
-from vias.experiments.grid import safe_name, variant_title
+from vias.experiments.grid import is_language_model, safe_name, variant_title
 from vias.experiments.sweep import (
     LOG_FILE,
     SWEEP_FILE,
@@ -312,6 +314,28 @@ def draw_figure(section: Section, stem: Path, title: str) -> FigureRef:
     with matplotlib.rc_context({"svg.fonttype": "none"}):  # text stays text in the SVG
         figure.savefig(svg)
     return FigureRef(png, svg, " ".join(title.split()))
+
+
+PAPER_METHODS = ("tdqn", "tdqn-rs", "tdqn-vis", "tdqn-vas", "tdqn-vias")
+
+
+def paper_figure_views(section: Section) -> list[tuple[str, Section]]:
+    """The paper's Figure 2 inside a section that mixes critics: for each language-model
+    critic that at least two of the paper's shaped methods ran with, a view of TDQN, those
+    methods and LLM-greedy with that critic (settings left at their defaults)."""
+    views = []
+    critics = sorted({g.critic for g in section.groups
+                      if g.critic is not None and is_language_model(g.critic)})
+    for critic in critics:
+        shaped = {g.method for g in section.groups
+                  if g.critic == critic and g.method in PAPER_METHODS and not g.variant}
+        if len(shaped) < 2:
+            continue
+        groups = [g for g in section.groups if not g.variant and (
+            (g.method == "tdqn" and g.critic is None)
+            or (g.critic == critic and g.method in (*PAPER_METHODS, "llm-greedy")))]
+        views.append((critic, replace(section, groups=groups)))
+    return views
 
 
 def _legend_columns(labels: list[str], width_inches: float) -> int:
@@ -713,6 +737,14 @@ def write_report(
             figure = draw_figure(section, stem, title)
             figures.append(figure)
             blocks.append(("figure", figure))
+            if section.is_ablation:
+                for critic, paper_view in paper_figure_views(section):
+                    figure = draw_figure(
+                        paper_view, out / f"{section.prefix}figure2-{safe_name(critic)}",
+                        f"Figure 2: the paper's methods with critic {critic}\n"
+                        "(mean over seeds, 95% bootstrap CI)")
+                    figures.append(figure)
+                    blocks.append(("figure", figure))
         table = table2(section) if any(g.method == "tdqn-vias" for g in section.groups) else None
         if table is not None:
             blocks.append(("h3", "Table 2: final success rate of TDQN+VIAS by critic"))
