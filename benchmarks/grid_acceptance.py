@@ -52,22 +52,32 @@ def paired_difference(vias_aucs: list[float], tdqn_aucs: list[float]) -> str:
     return f"{mean:+.3f} [{low:+.3f}, {high:+.3f}], {ahead}+ {behind}-"
 
 
+# metrics.csv keeps 6 decimals, so a mean of k/30 success rates that is exactly a bar in
+# counts (243 of 270 episodes = 0.9) reads a few 1e-7 below it.
+CSV_RESOLUTION = 1e-6
+
+
+def at_least(value: float, bar: float) -> bool:
+    return value >= bar - CSV_RESOLUTION
+
+
 def checks(critic: str, final: float, auc: float, tdqn_auc: float, greedy: float) -> list[str]:
     """(name, passed) of each check that applies to ``critic``, as 'name ok' / 'name FAIL'."""
-    beats_greedy = final >= 0.95 or final >= greedy + 0.05
+    beats_greedy = at_least(final, 0.95) or at_least(final, greedy + 0.05)
     named: list[tuple[str, bool]] = []
     if critic == "oracle:0.05":
         named.append(("final >= 0.95 or greedy + 0.05", beats_greedy))
     elif critic == "oracle:0.1":
-        named += [("final >= 0.9", final >= 0.9), ("final >= greedy + 0.05", beats_greedy)]
+        named += [("final >= 0.9", at_least(final, 0.9)), ("final >= greedy + 0.05", beats_greedy)]
     elif critic.startswith("oracle"):
         named.append(("final >= greedy + 0.05", beats_greedy))
     if critic.startswith("oracle"):
-        named.append(("AUC >= TDQN", auc >= tdqn_auc))
+        named.append(("AUC >= TDQN", at_least(auc, tdqn_auc)))
     elif critic == "random":
-        named.append(("AUC >= TDQN - 0.05", auc >= tdqn_auc - 0.05))
+        named.append(("AUC >= TDQN - 0.05", at_least(auc, tdqn_auc - 0.05)))
     elif critic == "minilm":
-        named += [("AUC >= TDQN - 0.05", auc >= tdqn_auc - 0.05), ("AUC >= TDQN", auc >= tdqn_auc)]
+        named += [("AUC >= TDQN - 0.05", at_least(auc, tdqn_auc - 0.05)),
+                  ("AUC >= TDQN", at_least(auc, tdqn_auc))]
     return [f"{name} {'ok' if ok else 'FAIL'}" for name, ok in named]
 
 
