@@ -1,8 +1,10 @@
-"""How much of the paper's 10-seed grid is left, read from the grid's own finished runs.
+"""How much of a 10-seed grid is left, read from the grid's own finished runs.
 
     python benchmarks/grid_left.py runs/paper14 [--cores 2] [--seeds 0-9]
+    python benchmarks/grid_left.py runs/heldout --config heldout
 
-Every run of `vias reproduce`'s grid (`vias.experiments.reproduce.full_plan`) that has a
+Every run of the grid (`vias reproduce`'s, `vias.experiments.reproduce.full_plan`; with
+``--config``, the runs of that sweep file or shipped config) that has a
 `result.json` under the folder gives its CPU seconds (`cpu_seconds`, per phase); a run that
 has not finished is taken to cost the median of its cell's finished runs (task, method,
 critic), else of its method's. Prints, per method, the median CPU seconds of a finished run
@@ -22,7 +24,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from vias.experiments.grid import parse_seeds
+from vias.experiments.grid import SweepError, load_sweep_file, parse_seeds
 from vias.experiments.reproduce import full_plan
 
 
@@ -31,12 +33,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("runs", type=Path, help="the grid's folder (vias reproduce --out)")
     parser.add_argument("--cores", type=int, default=2, help="workers sharing the work")
     parser.add_argument("--seeds", default="0-9", help="the seeds counted (default 0-9)")
+    parser.add_argument("--config", help="the grid of a sweep file or shipped config "
+                        "(default: vias reproduce's)")
     args = parser.parse_args(argv)
     if not args.runs.is_dir():
         parser.error(f"{args.runs} is not a folder: give the grid's runs folder")
     seeds = set(parse_seeds(args.seeds))
 
-    runs = [run for run in full_plan(args.runs).runs() if run.config.seed in seeds]
+    try:
+        planned = load_sweep_file(args.config).expand() if args.config else full_plan().runs()
+    except SweepError as error:
+        parser.error(str(error))
+    runs = [run for run in planned if run.config.seed in seeds]
     cost: dict[str, dict[str, float]] = {}
     for run in runs:
         result = args.runs / run.path / "result.json"
