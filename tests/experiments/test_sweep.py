@@ -19,6 +19,7 @@ from vias.experiments.grid import SweepSpec
 from vias.experiments.sweep import (
     LOG_FILE,
     SWEEP_FILE,
+    _Scheduler,
     expected_runs,
     read_log,
     read_sweep_record,
@@ -225,3 +226,24 @@ def test_ray_backend(tmp_path, tiny):
         assert len(again.skipped) == 2 and not again.done
     finally:
         ray.shutdown()
+
+
+def test_a_run_taken_or_finished_after_the_triage_is_not_started(tmp_path):
+    spec = SweepSpec.create(tasks="setup-table", methods="tdqn", seeds="0-2", steps=100)
+    taken, finished, free = spec.expand()
+    events = []
+    scheduler = _Scheduler(tmp_path, [taken, finished, free], events.append)
+    scheduler.triage()
+    assert [run.path for run in scheduler.queue] == [taken.path, finished.path, free.path]
+
+    folder = RunFolder(scheduler.folder(finished))  # another sweep finishes one run ...
+    folder.path.mkdir(parents=True)
+    folder.result_path.write_text("{}")
+    with RunFolder(scheduler.folder(taken)).hold():  # ... and holds another
+        assert scheduler.next_run() is free
+    assert [(event.kind, event.run.path) for event in events[-3:]] == [
+        ("elsewhere", taken.path), ("skip", finished.path), ("start", free.path)]
+    assert events[-1].status.running == 1 and events[-1].status.pending == 0
+    assert scheduler.summary.elsewhere == {taken.path: os.getpid()}
+    assert scheduler.summary.skipped == [finished.path]
+    assert scheduler.next_run() is None

@@ -305,13 +305,27 @@ class _Scheduler:
         self.status.elsewhere += 1
         self.emit("elsewhere", run, outcome)
 
-    # -- events -------------------------------------------------------------------------
-    def start(self, run: RunSpec) -> None:
-        self.status.pending -= 1
-        self.status.running += 1
+    def next_run(self) -> RunSpec | None:
+        """The next queued run to start, looked at again: a run that another process has
+        finished or holds since the triage is skipped here rather than started."""
         from vias.train.folder import RunFolder
 
-        resume = RunFolder(self.folder(run)).has_checkpoint
+        while self.queue:
+            run = self.queue.popleft()
+            folder = RunFolder(self.folder(run))
+            self.status.pending -= 1
+            if folder.finished:
+                self.skip(run)
+            elif (holder := folder.holder()) is not None:
+                self.elsewhere(run, {"status": "elsewhere", "pid": holder[0]})
+            else:
+                self.start(run, resume=folder.has_checkpoint)
+                return run
+        return None
+
+    # -- events -------------------------------------------------------------------------
+    def start(self, run: RunSpec, resume: bool) -> None:
+        self.status.running += 1
         self.emit("start", run, {"resume": resume})
 
     def finish(self, run: RunSpec, outcome: dict[str, Any]) -> None:
@@ -404,13 +418,13 @@ def _run_local(scheduler: _Scheduler, workers: int | None) -> None:
         in_flight: dict[Any, RunSpec] = {}
         try:
             while (scheduler.queue or in_flight) and not broken:
-                while scheduler.queue and len(in_flight) < workers:
-                    run = scheduler.queue.popleft()
-                    scheduler.start(run)
+                while len(in_flight) < workers and (run := scheduler.next_run()):
                     future = pool.submit(
                         execute_run, run.config.to_dict(), str(scheduler.folder(run))
                     )
                     in_flight[future] = run
+                if not in_flight:  # what was left had been finished or taken elsewhere
+                    break
                 finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
                 for future in finished:
                     run = in_flight.pop(future)
@@ -469,11 +483,11 @@ def _run_ray(scheduler: _Scheduler, workers: int | None, address: str | None) ->
         remote = ray.remote(num_cpus=1, max_retries=0)(execute_run)
         in_flight: dict[Any, RunSpec] = {}
         while scheduler.queue or in_flight:
-            while scheduler.queue and len(in_flight) < workers:
-                run = scheduler.queue.popleft()
-                scheduler.start(run)
+            while len(in_flight) < workers and (run := scheduler.next_run()):
                 ref = remote.remote(run.config.to_dict(), str(scheduler.folder(run).resolve()))
                 in_flight[ref] = run
+            if not in_flight:
+                break
             ready, _ = ray.wait(list(in_flight), num_returns=1)
             for ref in ready:
                 run = in_flight.pop(ref)
