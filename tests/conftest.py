@@ -46,3 +46,10 @@ def tiny_config(**overrides) -> RunConfig:
 @pytest.fixture
 def tiny():
     return tiny_config
+
+
+def pytest_collection_modifyitems(items):
+    """The minute-long tests first: under pytest-xdist (``-n auto --dist worksteal``) the
+    other workers take the short ones meanwhile, and no core waits alone for a learning
+    test at the end."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
