@@ -34,9 +34,12 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from vias.experiments.grid import RunSpec, SweepSpec
+
+if TYPE_CHECKING:
+    from vias.train.folder import RunFolder
 
 SWEEP_FILE = "sweep.json"
 LOG_FILE = "sweep-log.jsonl"
@@ -286,13 +289,19 @@ class _Scheduler:
             except (RunFolderError, ValueError, TypeError) as error:
                 self.fail(run, {"status": "failed", "error": f"{type(error).__name__}: {error}"})
                 continue
-            if folder.finished:
-                self.skip(run)
-            elif (holder := folder.holder()) is not None:
-                self.elsewhere(run, {"status": "elsewhere", "pid": holder[0]})
-            else:
+            if not self._done_or_held(run, folder):
                 self.queue.append(run)
         self.status.pending = len(self.queue)
+
+    def _done_or_held(self, run: RunSpec, folder: RunFolder) -> bool:
+        """Whether ``run`` is finished (skipped) or another process trains it (elsewhere)."""
+        if folder.finished:
+            self.skip(run)
+        elif (holder := folder.holder()) is not None:
+            self.elsewhere(run, {"status": "elsewhere", "pid": holder[0]})
+        else:
+            return False
+        return True
 
     def skip(self, run: RunSpec) -> None:
         self.summary.skipped.append(run.path)
@@ -314,11 +323,7 @@ class _Scheduler:
             run = self.queue.popleft()
             folder = RunFolder(self.folder(run))
             self.status.pending -= 1
-            if folder.finished:
-                self.skip(run)
-            elif (holder := folder.holder()) is not None:
-                self.elsewhere(run, {"status": "elsewhere", "pid": holder[0]})
-            else:
+            if not self._done_or_held(run, folder):
                 self.start(run, resume=folder.has_checkpoint)
                 return run
         return None
