@@ -2,7 +2,8 @@
 
     python benchmarks/grid_speed.py [--baseline 8fec61a] [--task prepare-food] [--steps 3000]
                                     [--method tdqn-vias] [--critic oracle:0.05]
-                                    [--repeats 1] [--grid-steps 2000] [--reference-steps 2000]
+                                    [--repeats 1] [--parallel] [--grid-steps 2000]
+                                    [--reference-steps 2000]
                                     [--skip-headline] [--skip-baseline] [--skip-grid]
                                     [--skip-reference]
 
@@ -10,7 +11,8 @@
    setting at its default; ``--method`` and ``--critic`` for another run) on this code and
    on the code of commit ``--baseline`` (exported with ``git archive`` into a temporary
    folder), each in a fresh process with a fresh
-   critic cache, one after the other (``--repeats`` times, alternating): CPU seconds of the
+   critic cache, one after the other (``--repeats`` times, alternating; with ``--parallel``
+   both at once, one process a core, so each pair shares the machine's load): CPU seconds of the
    process (user + system, imports included) and the ratio. Then the split of this code's
    run: CPU seconds per phase (VIS collection, VIS updates, acting, environment, TD updates,
    evaluation, critic, checkpoints; ``vias.train.timing``).
@@ -41,6 +43,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -107,12 +110,23 @@ def headline(args, root: Path) -> RunCost:
           "seed 0; CPU seconds of the process")
     baseline_src = None if args.skip_baseline else export_commit(args.baseline, root / "base")
     ours, theirs = [], []
+    if args.parallel and baseline_src is not None:
+        print("   the two codes at once, one process a core")
     for repeat in range(args.repeats):
-        ours.append(run_in_child(ROOT / "src", root / f"new-{repeat}", train_args))
+        mine = (ROOT / "src", root / f"new-{repeat}", train_args)
+        base = (baseline_src, root / f"base-{repeat}", train_args)
+        if args.parallel and baseline_src is not None:
+            with ThreadPoolExecutor(2) as pool:
+                pair = [pool.submit(run_in_child, *mine), pool.submit(run_in_child, *base)]
+                ours.append(pair[0].result())
+                theirs.append(pair[1].result())
+        else:
+            ours.append(run_in_child(*mine))
+            if baseline_src is not None:
+                theirs.append(run_in_child(*base))
         print(f"   this code      {ours[-1].cpu:7.1f} s   final success "
               f"{float(ours[-1].metrics[-1]['success_rate']):.2f}", flush=True)
         if baseline_src is not None:
-            theirs.append(run_in_child(baseline_src, root / f"base-{repeat}", train_args))
             print(f"   {args.baseline:<14} {theirs[-1].cpu:7.1f} s   final success "
                   f"{float(theirs[-1].metrics[-1]['success_rate']):.2f}", flush=True)
     new_cpu = min(run.cpu for run in ours)
@@ -272,6 +286,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--grid-steps", type=int, default=2000)
     parser.add_argument("--reference-steps", type=int, default=2000)
+    parser.add_argument("--parallel", action="store_true",
+                        help="part 1: run this code and the baseline at once, one per core")
     parser.add_argument("--skip-headline", action="store_true", help="no part 1")
     parser.add_argument("--skip-baseline", action="store_true", help="part 1 without 8fec61a")
     parser.add_argument("--skip-grid", action="store_true")

@@ -247,3 +247,21 @@ def test_a_run_taken_or_finished_after_the_triage_is_not_started(tmp_path):
     assert scheduler.summary.elsewhere == {taken.path: os.getpid()}
     assert scheduler.summary.skipped == [finished.path]
     assert scheduler.next_run() is None
+
+
+def test_a_run_left_to_another_sweep_counts_as_finished_once_it_is(tmp_path):
+    spec = SweepSpec.create(tasks="setup-table", methods="tdqn", seeds="0-1", steps=100)
+    taken, mine = spec.expand()
+    events = []
+    scheduler = _Scheduler(tmp_path, [taken, mine], events.append)
+    with RunFolder(scheduler.folder(taken)).hold():
+        scheduler.triage()
+        assert scheduler.next_run() is mine
+    assert events[-1].status.elsewhere == 1 and events[-1].status.skipped == 0
+
+    RunFolder(scheduler.folder(taken)).result_path.write_text("{}")  # the other sweep ends it
+    scheduler.finish(mine, {"status": "done", "seconds": 1.0})
+    status = events[-1].status
+    assert (status.elsewhere, status.skipped, status.done) == (0, 1, 1)
+    assert status.line().startswith("2/2 done (1 skipped)")
+    assert scheduler.summary.elsewhere == {} and scheduler.summary.skipped == [taken.path]

@@ -314,11 +314,24 @@ class _Scheduler:
         self.status.elsewhere += 1
         self.emit("elsewhere", run, outcome)
 
+    def finished_elsewhere(self) -> None:
+        """Runs left to another process that it has finished since count as finished here
+        (skipped), so the progress line counts every finished run of the folder."""
+        from vias.train.folder import RunFolder
+
+        for path in list(self.summary.elsewhere):
+            if RunFolder(self.root / path).finished:
+                del self.summary.elsewhere[path]
+                self.summary.skipped.append(path)
+                self.status.elsewhere -= 1
+                self.status.skipped += 1
+
     def next_run(self) -> RunSpec | None:
         """The next queued run to start, looked at again: a run that another process has
         finished or holds since the triage is skipped here rather than started."""
         from vias.train.folder import RunFolder
 
+        self.finished_elsewhere()
         while self.queue:
             run = self.queue.popleft()
             folder = RunFolder(self.folder(run))
@@ -335,6 +348,7 @@ class _Scheduler:
 
     def finish(self, run: RunSpec, outcome: dict[str, Any]) -> None:
         self.status.running -= 1
+        self.finished_elsewhere()
         if outcome.get("status") == "elsewhere":
             self.elsewhere(run, outcome)
         elif outcome.get("status") == "finished":  # by another process, since the triage
