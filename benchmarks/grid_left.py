@@ -9,7 +9,8 @@ Every run of the grid (`vias reproduce`'s, `vias.experiments.reproduce.full_plan
 has not finished is taken to cost the median of its cell's finished runs (task, method,
 critic), else of its method's. Prints, per method, the median CPU seconds of a finished run
 and of its TD updates, then the CPU hours left and the hours on ``--cores`` workers that
-share the work evenly.
+share the work evenly, and what the whole grid costs (finished runs as they ran, plus the
+estimate of what is left).
 
 The runs of one cell may have run on different machines (the CPU changes between
 sessions): compare phases of runs made on one machine only.
@@ -78,6 +79,10 @@ def main(argv: list[str] | None = None) -> int:
             unknown.append(run.path)
     print(f"left: {len(runs) - len(cost)} runs, about {left / 3600:.1f} CPU hours, "
           f"{left / 3600 / args.cores:.1f} hours on {args.cores} cores")
+    spent = sum(sum(phases.values()) for phases in cost.values())
+    print(f"the whole grid: {spent / 3600:.1f} CPU hours finished + {left / 3600:.1f} left = "
+          f"{(spent + left) / 3600:.1f} CPU hours, {(spent + left) / 3600 / args.cores:.1f} "
+          f"hours on {args.cores} cores")
     if unknown:
         print(f"no finished run to estimate {len(unknown)} of them from (first: {unknown[0]})")
     return 0

@@ -35,6 +35,8 @@ def test_a_shipped_configs_grid_is_counted_and_costed(tmp_path, capsys):
     # 4 TDQN runs left at the median 360 s; 12 TDQN+VIAS runs with nothing to cost them from
     assert "left: 16 runs, about 0.4 CPU hours, 0.2 hours on 2 cores" in out
     assert "no finished run to estimate 12 of them from" in out
+    # 720 CPU s finished, 4 x 360 left: 2,160 s = 0.6 CPU hours, 0.3 on 2 cores
+    assert "the whole grid: 0.2 CPU hours finished + 0.4 left = 0.6 CPU hours, 0.3 hours" in out
 
 
 def test_the_reproduce_grid_is_the_default_and_a_wrong_config_is_named(tmp_path, capsys):
