@@ -4,10 +4,10 @@
 
 The learner keeps the target heads of each distinct o' until the next target sync
 (``target_cache_size``); a TD update runs the target network only on the o' of its batch
-that the cache misses. One run of ``--method`` with every other setting at its default,
-its updates watched: the share of a batch's o' that missed, how many times the cache was
-full and cleared, and the CPU seconds of the target heads against those of the whole
-update (``time.process_time``, this process).
+that the cache misses. One run of ``--method`` (critic oracle:0.05 for a method that asks
+one) with every other setting at its default, its updates watched: the share of a batch's
+o' that missed, how many times the cache was full and cleared, and the CPU seconds of the
+target heads against those of the whole update (``time.process_time``, this process).
 """
 
 from __future__ import annotations
