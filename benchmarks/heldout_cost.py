@@ -11,7 +11,11 @@ trained on), and the held-out minus paper difference of the mean AUC with its 95
 interval (each protocol's seeds resampled on their own: seed s of one protocol is not a
 counterpart of seed s of the other). A second table gives TDQN+VIAS's AUC gain over TDQN under
 each protocol (seed s of VIAS against seed s of TDQN, as `grid_acceptance.py` pairs them):
-whether the critic's head start survives in unseen homes.
+whether the critic's head start survives in unseen homes. The first table also counts the seeds
+whose training reached the goal (a training success among the last 100 episodes at some
+evaluation). Where no evaluation saw one and at most 100 training episodes passed between two
+evaluations (every Prepare Food and Turn on TV run of both grids), no training episode reached
+the goal: TD never saw a reward.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ CONFIDENCE = 0.95
 class Curve(Protocol):
     steps: np.ndarray
     success: np.ndarray
+    rows: list[dict[str, str]]  # metrics.csv, one dict an evaluation
 
 
 Cells = Mapping[tuple[str, str, str | None], Mapping[int, Curve]]
@@ -42,6 +47,11 @@ Cells = Mapping[tuple[str, str, str | None], Mapping[int, Curve]]
 
 def auc(run: Curve) -> float:
     return float(normalised_auc(run.steps, run.success))
+
+
+def reached_goal_in_training(run: Curve) -> bool:
+    """Whether some evaluation saw a training success among the last 100 episodes."""
+    return any(float(row.get("train_success_rate") or 0.0) > 0.0 for row in run.rows)
 
 
 def difference_of_means(a: Sequence[float], b: Sequence[float], seed: int = 0
@@ -82,6 +92,9 @@ def cost_rows(paper: Cells, heldout: Cells, seeds: Sequence[int]) -> list[dict]:
                 "paper_final": float(np.mean([under_paper[s].success[-1] for s in common])),
                 "heldout_final": float(np.mean([under_heldout[s].success[-1] for s in common])),
                 "difference": difference_of_means(heldout_aucs, paper_aucs),
+                "paper_reached": sum(reached_goal_in_training(under_paper[s]) for s in common),
+                "heldout_reached": sum(reached_goal_in_training(under_heldout[s])
+                                       for s in common),
             })
     return rows
 
@@ -113,13 +126,15 @@ def print_tables(paper: Cells, heldout: Cells, seeds: Sequence[int], steps: int)
     print(f"The paper protocol against the held-out one, {steps} steps: mean over the seeds "
           "finished under both.\n")
     print("| task | arm | seeds | AUC, paper | AUC, held-out | held-out - paper AUC | "
-          "final, paper | final, held-out |")
-    print("|---|---|---|---|---|---|---|---|")
+          "final, paper | final, held-out | seeds whose training reached the goal, paper / "
+          "held-out |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for row in cost_rows(paper, heldout, seeds):
         print(f"| {row['task']} | {label(row['method'], row['critic'])} | "
               f"{','.join(map(str, row['seeds']))} | {row['paper_auc']:.2f} | "
               f"{row['heldout_auc']:.2f} | {interval(row['difference'])} | "
-              f"{row['paper_final']:.2f} | {row['heldout_final']:.2f} |")
+              f"{row['paper_final']:.2f} | {row['heldout_final']:.2f} | "
+              f"{row['paper_reached']} / {row['heldout_reached']} |")
     print("\nTDQN+VIAS's AUC gain over TDQN under each protocol (paired by seed, 95% bootstrap "
           "interval).\n")
     print("| task | critic | seeds, paper | gain, paper | seeds, held-out | gain, held-out |")

@@ -24,10 +24,12 @@ def _load():
 class Curve:
     steps: np.ndarray
     success: np.ndarray
+    rows: list[dict[str, str]]
 
 
-def flat(level: float) -> Curve:
-    return Curve(np.array([0.0, 1000.0, 2000.0]), np.full(3, level))
+def flat(level: float, train_success: str = "0.1") -> Curve:
+    rows = [{"train_success_rate": ""}, {"train_success_rate": train_success}]
+    return Curve(np.array([0.0, 1000.0, 2000.0]), np.full(3, level), rows)
 
 
 def test_the_cost_of_generalising_is_the_held_out_auc_less_the_papers():
@@ -45,6 +47,16 @@ def test_the_cost_of_generalising_is_the_held_out_auc_less_the_papers():
     assert mean == pytest.approx(-0.3) and low <= mean <= high and high < 0
     assert vias["heldout_final"] == pytest.approx(0.7)
     assert vias["difference"][0] == pytest.approx(-0.15)
+    assert (tdqn["paper_reached"], tdqn["heldout_reached"]) == (2, 2)
+
+
+def test_a_seed_whose_training_never_saw_a_success_is_counted_as_not_reaching_the_goal():
+    module = _load()
+    paper = {("prepare-food", "tdqn", None): {0: flat(0.5), 1: flat(0.2, train_success="0")}}
+    heldout = {("prepare-food", "tdqn", None): {0: flat(0.0, train_success="0"),
+                                                1: flat(0.0, train_success="0")}}
+    (row,) = module.cost_rows(paper, heldout, seeds=[0, 1])
+    assert (row["paper_reached"], row["heldout_reached"]) == (1, 0)
 
 
 def test_a_seed_outside_the_asked_ones_is_left_out():
@@ -68,6 +80,7 @@ def test_the_gain_over_tdqn_is_paired_by_seed_under_each_protocol(capsys):
     gains = "| 2 | +0.75 [+0.70, +0.80] | 1 | +0.50 [+0.50, +0.50] |"
     assert f"| prepare-food | oracle:0.05 {gains}" in out
     assert "| prepare-food | TDQN+VIAS, oracle:0.05 | 0,1 | 0.95 | 0.55 |" in out
+    assert out.count("| 2 / 2 |") == 1 and "| 1 / 1 |" in out
 
 
 def test_a_folder_of_the_wrong_protocol_is_refused(tmp_path):
