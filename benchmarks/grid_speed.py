@@ -2,7 +2,8 @@
 
     python benchmarks/grid_speed.py [--baseline 8fec61a] [--task prepare-food] [--steps 3000]
                                     [--method tdqn-vias] [--critic oracle:0.05]
-                                    [--repeats 1] [--parallel] [--grid-steps 2000]
+                                    [--repeats 1] [--parallel] [--this-args "..."]
+                                    [--grid-steps 2000]
                                     [--reference-steps 2000]
                                     [--skip-headline] [--skip-baseline] [--skip-grid]
                                     [--skip-reference]
@@ -15,7 +16,10 @@
    both at once, one process a core, so each pair shares the machine's load): CPU seconds of the
    process (user + system, imports included) and the ratio. Then the split of this code's
    run: CPU seconds per phase (VIS collection, VIS updates, acting, environment, TD updates,
-   evaluation, critic, checkpoints; ``vias.train.timing``).
+   evaluation, critic, checkpoints; ``vias.train.timing``). ``--this-args`` adds
+   ``vias train`` options to this code's run alone: the baseline's own defaults set in this
+   code (``--this-args "--vis-observations 1500 --vis-rounds 3 --vis-round-observations
+   500"`` gives it 8fec61a's VIS sizes), so the pair does the same work.
 2. The paper's 10-seed grid of issue 17 (per task: TDQN; TDQN+RS, +VIS, +VAS, +VIAS with
    minilm; TDQN+VIAS and LLM-greedy with oracle:0.05; TDQN+VIAS with oracle:0.1 and with the
    random critic; 10 seeds, 20,000 steps, evaluation every 1,000 steps on 10 episodes)
@@ -39,6 +43,7 @@ import csv
 import json
 import os
 import platform
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -109,11 +114,14 @@ def headline(args, root: Path) -> RunCost:
     print(f"1. default {args.method} run: {args.task}, {args.critic}, {args.steps} steps, "
           "seed 0; CPU seconds of the process")
     baseline_src = None if args.skip_baseline else export_commit(args.baseline, root / "base")
+    this_args = train_args + shlex.split(args.this_args)
+    if args.this_args:
+        print(f"   this code also with: {args.this_args}")
     ours, theirs = [], []
     if args.parallel and baseline_src is not None:
         print("   the two codes at once, one process a core")
     for repeat in range(args.repeats):
-        mine = (ROOT / "src", root / f"new-{repeat}", train_args)
+        mine = (ROOT / "src", root / f"new-{repeat}", this_args)
         base = (baseline_src, root / f"base-{repeat}", train_args)
         if args.parallel and baseline_src is not None:
             with ThreadPoolExecutor(2) as pool:
@@ -139,7 +147,8 @@ def headline(args, root: Path) -> RunCost:
     print(f"   where this code's run spends its CPU ({total:.1f} s in the phases; the rest of "
           f"the {ours[0].cpu:.1f} s is start-up)" + (f", and {args.baseline}'s:" if theirs
                                                      else ":"))
-    base_split = theirs[0].result["cpu_seconds"] if theirs else {}
+    # a baseline older than the phase timer (8fec61a) records no split
+    base_split = theirs[0].result.get("cpu_seconds", {}) if theirs else {}
     for phase in PHASES:
         line = f"     {phase:<15} {split[phase]:7.1f} s  {100 * split[phase] / total:5.1f} %"
         if phase in base_split:
@@ -288,6 +297,8 @@ def main() -> None:
     parser.add_argument("--reference-steps", type=int, default=2000)
     parser.add_argument("--parallel", action="store_true",
                         help="part 1: run this code and the baseline at once, one per core")
+    parser.add_argument("--this-args", default="",
+                        help="part 1: more `vias train` options for this code's run alone")
     parser.add_argument("--skip-headline", action="store_true", help="no part 1")
     parser.add_argument("--skip-baseline", action="store_true", help="part 1 without 8fec61a")
     parser.add_argument("--skip-grid", action="store_true")

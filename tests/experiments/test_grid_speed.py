@@ -1,0 +1,64 @@
+"""benchmarks/grid_speed.py, part 1: which options reach which code's run."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import sys
+from pathlib import Path
+
+BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "grid_speed.py"
+
+
+def _load():
+    spec = importlib.util.spec_from_file_location("grid_speed", BENCHMARK)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclass looks its module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+def _args(**changes) -> argparse.Namespace:
+    values = dict(task="prepare-food", method="tdqn-vias", critic="oracle:0.05", steps=3000,
+                  baseline="8fec61a", skip_baseline=False, parallel=False, repeats=1,
+                  this_args="")
+    values.update(changes)
+    return argparse.Namespace(**values)
+
+
+def _fake_runs(module, monkeypatch, tmp_path, base_result: dict):
+    calls = []
+
+    def run_in_child(src, out, train_args):
+        calls.append((src, list(train_args)))
+        is_base = src == tmp_path / "base-src"
+        result = base_result if is_base else {"cpu_seconds": dict.fromkeys(module.PHASES, 1.0)}
+        return module.RunCost(cpu=20.0 if is_base else 10.0, result=result,
+                              metrics=[{"success_rate": "0.9"}])
+
+    monkeypatch.setattr(module, "run_in_child", run_in_child)
+    monkeypatch.setattr(module, "export_commit", lambda commit, into: tmp_path / "base-src")
+    return calls
+
+
+def test_this_args_reach_this_codes_run_alone(monkeypatch, tmp_path, capsys):
+    module = _load()
+    calls = _fake_runs(module, monkeypatch, tmp_path,
+                       {"cpu_seconds": dict.fromkeys(module.PHASES, 2.0)})
+    module.headline(_args(this_args="--vis-rounds 3 --no-vis-trust"), tmp_path)
+    (ours, mine), (theirs, base) = calls
+    assert ours == module.ROOT / "src" and theirs == tmp_path / "base-src"
+    assert mine[-3:] == ["--vis-rounds", "3", "--no-vis-trust"]
+    assert "--vis-rounds" not in base and base == mine[:-3]
+    out = capsys.readouterr().out
+    assert "this code also with: --vis-rounds 3 --no-vis-trust" in out
+    assert "x2.00" in out and "x 2.00" in out  # the run's ratio, then each phase's
+
+
+def test_a_baseline_without_a_phase_split_prints_this_codes_alone(monkeypatch, tmp_path,
+                                                                  capsys):
+    module = _load()
+    _fake_runs(module, monkeypatch, tmp_path, base_result={"steps": 3000})  # as 8fec61a writes
+    module.headline(_args(), tmp_path)
+    out = capsys.readouterr().out
+    assert "x2.00" in out and "td_updates" in out and "x 2.00" not in out
