@@ -12,10 +12,10 @@ interval (each protocol's seeds resampled on their own: seed s of one protocol i
 counterpart of seed s of the other). A second table gives TDQN+VIAS's AUC gain over TDQN under
 each protocol (seed s of VIAS against seed s of TDQN, as `grid_acceptance.py` pairs them):
 whether the critic's head start survives in unseen homes. The first table also counts the seeds
-whose training reached the goal (a training success among the last 100 episodes at some
-evaluation). Where no evaluation saw one and at most 100 training episodes passed between two
-evaluations (every Prepare Food and Turn on TV run of both grids), no training episode reached
-the goal: TD never saw a reward.
+whose training reached the goal (a training success among the last 100 episodes that each
+evaluation reads). A seed whose evaluations saw none counts as not reaching it only where at
+most 100 training episodes passed between two evaluations, so that the windows cover every
+training episode: then TD never saw a reward. Other such seeds are counted apart ("unread").
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ import numpy as np
 from vias.experiments.analysis import bootstrap_band, load_runs, normalised_auc
 from vias.experiments.grid import parse_seeds
 from vias.home.tasks import TASKS
+from vias.train.loop import RECENT_EPISODES
 
 BOOTSTRAP_SAMPLES = 2000
 CONFIDENCE = 0.95
@@ -49,9 +50,19 @@ def auc(run: Curve) -> float:
     return float(normalised_auc(run.steps, run.success))
 
 
-def reached_goal_in_training(run: Curve) -> bool:
-    """Whether some evaluation saw a training success among the last 100 episodes."""
-    return any(float(row.get("train_success_rate") or 0.0) > 0.0 for row in run.rows)
+def reached_goal_in_training(run: Curve) -> bool | None:
+    """Whether a training episode reached the goal; None where the rows cannot tell."""
+    if any(float(row.get("train_success_rate") or 0.0) > 0.0 for row in run.rows):
+        return True
+    episodes = [float(row.get("train_episodes") or 0.0) for row in run.rows]
+    gaps = np.diff(episodes) if len(episodes) > 1 else np.zeros(0)
+    return None if (gaps > RECENT_EPISODES).any() else False
+
+
+def reach_counts(protocol: str, runs: Sequence[Curve]) -> dict[str, int]:
+    reached = [reached_goal_in_training(run) for run in runs]
+    return {f"{protocol}_reached": reached.count(True),
+            f"{protocol}_unread": reached.count(None)}
 
 
 def difference_of_means(a: Sequence[float], b: Sequence[float], seed: int = 0
@@ -92,9 +103,8 @@ def cost_rows(paper: Cells, heldout: Cells, seeds: Sequence[int]) -> list[dict]:
                 "paper_final": float(np.mean([under_paper[s].success[-1] for s in common])),
                 "heldout_final": float(np.mean([under_heldout[s].success[-1] for s in common])),
                 "difference": difference_of_means(heldout_aucs, paper_aucs),
-                "paper_reached": sum(reached_goal_in_training(under_paper[s]) for s in common),
-                "heldout_reached": sum(reached_goal_in_training(under_heldout[s])
-                                       for s in common),
+                **reach_counts("paper", [under_paper[s] for s in common]),
+                **reach_counts("heldout", [under_heldout[s] for s in common]),
             })
     return rows
 
@@ -118,6 +128,11 @@ def interval(values: tuple[float, float, float] | None) -> str:
     return f"{mean:+.2f} [{low:+.2f}, {high:+.2f}]"
 
 
+def reach(row: dict, protocol: str) -> str:
+    unread = row[f"{protocol}_unread"]
+    return f"{row[f'{protocol}_reached']}" + (f" ({unread} unread)" if unread else "")
+
+
 def label(method: str, critic: str | None) -> str:
     return "TDQN" if method == "tdqn" else f"TDQN+VIAS, {critic}"
 
@@ -134,7 +149,7 @@ def print_tables(paper: Cells, heldout: Cells, seeds: Sequence[int], steps: int)
               f"{','.join(map(str, row['seeds']))} | {row['paper_auc']:.2f} | "
               f"{row['heldout_auc']:.2f} | {interval(row['difference'])} | "
               f"{row['paper_final']:.2f} | {row['heldout_final']:.2f} | "
-              f"{row['paper_reached']} / {row['heldout_reached']} |")
+              f"{reach(row, 'paper')} / {reach(row, 'heldout')} |")
     print("\nTDQN+VIAS's AUC gain over TDQN under each protocol (paired by seed, 95% bootstrap "
           "interval).\n")
     print("| task | critic | seeds, paper | gain, paper | seeds, held-out | gain, held-out |")

@@ -27,8 +27,9 @@ class Curve:
     rows: list[dict[str, str]]
 
 
-def flat(level: float, train_success: str = "0.1") -> Curve:
-    rows = [{"train_success_rate": ""}, {"train_success_rate": train_success}]
+def flat(level: float, train_success: str = "0.1", episodes_between: int = 40) -> Curve:
+    rows = [{"train_success_rate": "", "train_episodes": "0"},
+            {"train_success_rate": train_success, "train_episodes": str(episodes_between)}]
     return Curve(np.array([0.0, 1000.0, 2000.0]), np.full(3, level), rows)
 
 
@@ -57,6 +58,19 @@ def test_a_seed_whose_training_never_saw_a_success_is_counted_as_not_reaching_th
                                                 1: flat(0.0, train_success="0")}}
     (row,) = module.cost_rows(paper, heldout, seeds=[0, 1])
     assert (row["paper_reached"], row["heldout_reached"]) == (1, 0)
+    assert (row["paper_unread"], row["heldout_unread"]) == (0, 0)
+
+
+def test_a_seed_with_more_episodes_between_evaluations_than_a_window_is_unread(capsys):
+    module = _load()
+    unread = flat(0.0, train_success="0", episodes_between=150)  # episodes no window saw
+    paper = {("setup-table", "tdqn", None): {0: flat(0.5), 1: unread}}
+    heldout = {("setup-table", "tdqn", None): {0: flat(0.4), 1: flat(0.0, train_success="0")}}
+    (row,) = module.cost_rows(paper, heldout, seeds=[0, 1])
+    assert (row["paper_reached"], row["paper_unread"]) == (1, 1)
+    assert (row["heldout_reached"], row["heldout_unread"]) == (1, 0)
+    module.print_tables(paper, heldout, [0, 1], 20000)
+    assert "| 1 (1 unread) / 1 |" in capsys.readouterr().out
 
 
 def test_a_seed_outside_the_asked_ones_is_left_out():
