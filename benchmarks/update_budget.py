@@ -16,8 +16,8 @@ Each variant's runs are ``vias train`` of this code, one process each with its o
 ``--workers`` at a time (a stopped check resumes: finished runs are kept, interrupted ones
 resume from their checkpoints). The baseline is the committed grid's runs of the same method,
 critic and steps under ``--grid``, on all their seeds: runs of today's agent defaults to float
-rounding (the script names any agent setting of the grid's runs that differs from today's
-default). Printed per task: the mean normalised AUC and final success over seeds of the grid
+rounding (the script names any agent or shaping setting of the grid's runs that differs from
+today's default). Printed per task: the mean normalised AUC and final success over seeds of the grid
 and of each variant, the variant's AUC minus the grid's with its 95% bootstrap interval (the
 two sets of seeds resampled apart), and the CPU seconds a variant's run took in all and in TD
 updates. The grid's CPU seconds are not compared: its runs ran on other machines under other
@@ -39,9 +39,8 @@ from grid_speed import ROOT, run_in_child
 from heldout_cost import difference_of_means
 from vias.experiments.analysis import Run, load_runs, normalised_auc
 from vias.experiments.grid import parse_seeds
+from vias.home.tasks import TASKS
 from vias.train.config import RunConfig
-
-TASKS = ("prepare-food", "setup-table", "turn-on-tv")
 
 
 @dataclass
@@ -180,12 +179,12 @@ def main() -> None:
     args = parser.parse_args()
     if not args.variant:
         parser.error("name at least one --variant NAME=FLAGS")
-    tasks = TASKS if args.tasks == "all" else tuple(args.tasks.split(","))
+    tasks = tuple(TASKS) if args.tasks == "all" else tuple(args.tasks.split(","))
     variants = dict(parse_variant(text) for text in args.variant)
     critic = None if args.critic == "none" else args.critic
     grid, differing = grid_outcomes(Path(args.grid), args.method, critic, args.steps)
     if differing:
-        print(f"note: the grid's runs differ from today's agent defaults in {sorted(differing)}")
+        print(f"note: the grid's runs differ from today's defaults in {sorted(differing)}")
     if not args.report_only:
         run_variants(args, variants, tasks, parse_seeds(args.seeds))
     report(grid, {name: variant_outcomes(Path(args.out) / name) for name in variants}, tasks)

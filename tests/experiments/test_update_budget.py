@@ -70,8 +70,13 @@ def test_the_report_gives_each_variants_auc_less_the_grids(module, capsys):
 
 def test_finished_runs_are_kept_and_each_variant_gets_its_flags(module, monkeypatch, tmp_path):
     calls = []
-    monkeypatch.setattr(module, "run_in_child", lambda src, out, train_args: calls.append(
-        (out, train_args)) or module_cost(module))
+
+    def run_in_child(src, out, train_args):
+        calls.append((out, train_args))
+        return sys.modules["grid_speed"].RunCost(cpu=1.0, result={},
+                                                 metrics=[{"success_rate": "0.5"}])
+
+    monkeypatch.setattr(module, "run_in_child", run_in_child)
     done = tmp_path / "every8" / "setup-table-0" / "run"
     done.mkdir(parents=True)
     (done / "result.json").write_text("{}")
@@ -86,11 +91,6 @@ def test_finished_runs_are_kept_and_each_variant_gets_its_flags(module, monkeypa
     assert "--critic" not in flags["default/setup-table-0"]  # "none": a method without one
     assert flags["default/setup-table-1"][flags["default/setup-table-1"].index("--seed") + 1] \
         == "1"
-
-
-def module_cost(module):
-    grid_speed = sys.modules["grid_speed"]
-    return grid_speed.RunCost(cpu=1.0, result={}, metrics=[{"success_rate": "0.5"}])
 
 
 @pytest.mark.parametrize("text", ["every8", "=--update-every 8", "a b=--batch-size 8",
