@@ -47,7 +47,7 @@ def test_defaults_and_dict_round_trip():
     assert (cfg.gamma, cfg.lr, cfg.batch_size, cfg.buffer_size, cfg.grad_clip_norm) == (
         0.9,
         1e-3,
-        64,
+        32,
         50_000,
         5.0,
     )

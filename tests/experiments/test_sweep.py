@@ -199,6 +199,12 @@ def test_cli_sweep_reports_and_skips(tmp_path, capsys, tiny):
     assert record["sweeps"][0]["runs"][0]["path"] == "setup-table/tdqn/none/seed0"
     assert main([*flags, "--quiet"]) == 0
     assert "1 already finished" in capsys.readouterr().out
+    # a changed default or --set: the dry run names the runs the sweep would fail, and why
+    assert main([*flags, "--set", "gamma=0.5", "--dry-run"]) == 0
+    printed = capsys.readouterr().out
+    assert "clash     setup-table/tdqn/none/seed0" in printed
+    assert "agent.gamma: 0.9 there, 0.5 now" in printed
+    assert "0 finished, 0 to resume, 0 to start, 1 with another config" in printed
 
 
 def test_cli_sweep_usage_errors(tmp_path, capsys):

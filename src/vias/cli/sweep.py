@@ -178,19 +178,28 @@ def run_command(args) -> int:
 
 
 def _dry_run(spec, runs, root) -> int:
-    from vias.train.folder import RunFolder
+    from vias.train.folder import RunFolder, RunFolderError
 
-    counts = {"finished": 0, "elsewhere": 0, "resume": 0, "new": 0}
+    counts = {"finished": 0, "elsewhere": 0, "resume": 0, "new": 0, "clash": 0}
     for run in runs:
         folder = RunFolder(root / run.path)
-        holder = None if folder.finished else folder.holder()
-        state = ("finished" if folder.finished else "elsewhere" if holder else
-                 "resume" if folder.has_checkpoint else "new")
+        clash = None
+        if folder.config_path.is_file():  # what the sweep's triage fails: a changed config
+            try:
+                folder.prepare(run.config)  # writes nothing where config.json exists
+            except RunFolderError as error:
+                clash = str(error)
+        holder = None if clash or folder.finished else folder.holder()
+        state = ("clash" if clash else "finished" if folder.finished else
+                 "elsewhere" if holder else "resume" if folder.has_checkpoint else "new")
         counts[state] += 1
-        note = f"  (running elsewhere, pid {holder[0]})" if holder else ""
+        note = (f"  ({clash})" if clash else
+                f"  (running elsewhere, pid {holder[0]})" if holder else "")
         print(f"{state:<9} {run.path}{note}")
     elsewhere = f"{counts['elsewhere']} running elsewhere, " if counts["elsewhere"] else ""
+    clashes = (f", {counts['clash']} with another config (the sweep fails them)"
+               if counts["clash"] else "")
     print(f"{len(runs)} run(s) under {root}: {counts['finished']} finished, {elsewhere}"
-          f"{counts['resume']} to resume, {counts['new']} to start")
+          f"{counts['resume']} to resume, {counts['new']} to start{clashes}")
     print(spec.command(root if not spec.name else root.parent))
     return 0
