@@ -208,7 +208,7 @@ def grid(args, root: Path) -> None:
     runs = len(GRID) * GRID_SEEDS * GRID_TASKS
     grid_cpu = total * GRID_SEEDS * GRID_TASKS
     print(f"   {runs} runs: {grid_cpu / 3600:.1f} CPU hours; on {CORES} cores "
-          f"{format_duration(grid_cpu / CORES)} (goal: 4 hours)")
+          f"{format_duration(grid_cpu / CORES)} (issue 23's goal: 5 hours)")
 
 
 class ReferenceEncoderNetwork(TDQNNetwork):
