@@ -66,7 +66,16 @@ GRID_SEEDS = 10
 GRID_STEPS = 20_000
 GRID_TASKS = 3
 CORES = 2
-RUNNER = "import sys; from vias.cli import main; sys.exit(main(sys.argv[1:]))"
+# The child imports vias from the src it is given, ahead of an installed (editable) vias, and
+# says so if it did not: a baseline that silently ran this code would compare it with itself.
+RUNNER = """import os, sys
+src = os.environ["VIAS_BENCHMARK_SRC"]
+sys.path.insert(0, src)
+import vias
+if not os.path.realpath(vias.__file__).startswith(os.path.realpath(src) + os.sep):
+    sys.exit(f"imported vias from {vias.__file__}, not from {src}")
+from vias.cli import main
+sys.exit(main(sys.argv[1:]))"""
 
 
 @dataclass
@@ -79,8 +88,12 @@ class RunCost:
 def run_in_child(src: Path, out: Path, train_args: list[str]) -> RunCost:
     """``vias train`` of the code in ``src`` in a fresh process with a fresh critic cache."""
     out = out.resolve()  # the child runs in ``out``: a relative path would nest
+    src = Path(src).resolve()  # likewise (a relative PYTHONPATH fell back to the installed vias)
+    if not (src / "vias" / "__init__.py").is_file():
+        raise SystemExit(f"{src} holds no vias package to run")
     out.mkdir(parents=True, exist_ok=True)
-    env = {**os.environ, "PYTHONPATH": str(src), "VIAS_CACHE_DIR": str(out / "cache")}
+    env = {**os.environ, "PYTHONPATH": str(src), "VIAS_BENCHMARK_SRC": str(src),
+           "VIAS_CACHE_DIR": str(out / "cache")}
     log = out / "log.txt"
     with open(log, "w") as handle:
         child = subprocess.Popen(

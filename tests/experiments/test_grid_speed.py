@@ -7,6 +7,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "grid_speed.py"
 
 
@@ -62,3 +64,37 @@ def test_a_baseline_without_a_phase_split_prints_this_codes_alone(monkeypatch, t
     module.headline(_args(), tmp_path)
     out = capsys.readouterr().out
     assert "x2.00" in out and "td_updates" in out and "x 2.00" not in out
+
+
+_FAKE_CLI = '''
+import json, pathlib, sys
+
+def main(argv):
+    out = pathlib.Path(argv[argv.index("--out") + 1])
+    out.mkdir(parents=True)
+    (out / "result.json").write_text(json.dumps({"code": "fake", "argv": argv}))
+    (out / "metrics.csv").write_text("step,success_rate\\n0,0.5\\n")
+    return 0
+'''
+
+
+def test_a_run_in_a_child_runs_the_code_of_src_given_as_a_relative_path(tmp_path, monkeypatch):
+    # the child runs in its own folder: a relative src once fell back to the installed vias,
+    # so a learning check's baseline ran this code
+    module = _load()
+    package = tmp_path / "code" / "src" / "vias"
+    package.mkdir(parents=True)
+    (package / "__init__.py").write_text("")
+    (package / "cli.py").write_text(_FAKE_CLI)
+    monkeypatch.chdir(tmp_path)
+    cost = module.run_in_child(Path("code/src"), Path("runs/one"), ["--task", "x"])
+    assert cost.result["code"] == "fake" and cost.metrics == [{"step": "0", "success_rate": "0.5"}]
+    assert cost.result["argv"][:3] == ["train", "--task", "x"]
+
+
+def test_a_src_without_vias_is_refused_before_any_run(tmp_path):
+    module = _load()
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(SystemExit, match="holds no vias package"):
+        module.run_in_child(tmp_path / "empty", tmp_path / "run", [])
+    assert not (tmp_path / "run").exists()
