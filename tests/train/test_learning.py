@@ -28,17 +28,19 @@ def _column(runs: list[list[dict]], field: str) -> np.ndarray:
 @pytest.mark.slow
 def test_tdqn_learns_setup_table_from_rewards_alone(tmp_path):
     # Held out: its 20-step episodes give more episodes per step than the paper protocol's 30.
-    # TDQN's first test successes come between 1,000 and 6,000 steps, at a step that moves
+    # TDQN's first test successes come between 1,000 and 10,000 steps, at a step that moves
     # with the seed and with the last bits of the arithmetic (at 6,000 steps one seed's best
     # was 0.5 on one code path and 0.1 on an exact rewrite of it), so the test runs past the
-    # onset and pools 3 seeds. Measured, the mean of the last 4 evaluations of one seed on two
-    # code paths, seeds 0-4: 0.3-0.85, 0.49 and 0.58 for seeds 0-2, no 3 seeds below 0.39
-    # (benchmarks/learning_check.py, docs/speed.md "Session 18").
+    # onset and pools 5 seeds. Measured, the mean of the last 4 evaluations of seeds 0-4: at
+    # the batch of 64, 0.50 0.60 0.38 0.85 0.28 (mean 0.52); at today's 32, 0.65 0.40 0.00
+    # 0.70 0.33 (mean 0.42), where some 3 of the 5 average 0.24: 3 seeds and a bar of 0.25
+    # would fail on another CPU's float path (benchmarks/learning_check.py, docs/speed.md
+    # "Session 31"). A learner that does not learn stays at 0.
     configs = [RunConfig(task="setup-table", method="tdqn", steps=10_000, eval_every=500,
-                         seed=seed, protocol="heldout") for seed in (0, 1, 2)]
+                         seed=seed, protocol="heldout") for seed in range(5)]
     success = _column(_in_two_processes(configs, tmp_path), "success_rate")
     assert (success[:, 0] == 0.0).all(), success  # an untrained greedy policy never finishes
-    assert success[:, -4:].mean() >= 0.25, success
+    assert success[:, -4:].mean() >= 0.2, success
 
 
 @pytest.mark.slow
