@@ -12,16 +12,17 @@ of the paper grid's, and their products already run near this CPU's dense rate (
 (``--update-every``) or fewer, larger ones (``--batch-size``). Such a change is not exact, so
 the question is whether the learning curves stay within seed noise.
 
-Each variant's runs are ``vias train`` of this code, one process each with its own critic cache,
-``--workers`` at a time (a stopped check resumes: finished runs are kept, interrupted ones
-resume from their checkpoints). The baseline is the committed grid's runs of the same method,
-critic and steps under ``--grid``, on all their seeds: runs of today's agent defaults to float
-rounding (the script names any agent or shaping setting of the grid's runs that differs from
-today's default). Printed per task: the mean normalised AUC and final success over seeds of the grid
-and of each variant, the variant's AUC minus the grid's with its 95% bootstrap interval (the
-two sets of seeds resampled apart), and the CPU seconds a variant's run took in all and in TD
-updates. The grid's CPU seconds are not compared: its runs ran on other machines under other
-loads (a variant of empty flags, ``--variant default=``, runs today's defaults here for that).
+Each variant's runs are ``vias train`` of this code, one process each with its own critic
+cache, ``--workers`` at a time (a stopped check resumes: finished runs are kept, interrupted
+ones resume from their checkpoints). The baseline is the committed grid's runs of the same
+method, critic and steps under ``--grid``, on all their seeds, run with the defaults of their
+day (the script names any agent or shaping setting of the grid's runs that differs from today's
+default: the committed paper grid's TD batch is 64, today's 32). Printed per task: the mean
+normalised AUC and final success over seeds of the grid and of each variant, the variant's AUC
+minus the grid's with its 95% bootstrap interval (the two sets of seeds resampled apart), and
+the CPU seconds a variant's run took in all and in TD updates. The grid's CPU seconds are not
+compared: its runs ran on other machines under other loads (a variant of empty flags,
+``--variant default=``, runs today's defaults here for that).
 """
 
 from __future__ import annotations
