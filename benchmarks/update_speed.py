@@ -12,7 +12,9 @@ computed before timing (a run computes them once per observation). Timed, as the
 ``--repeats`` after 5 warm-up calls:
   VIS update    ``pretrain_step`` on 64 (and 256) observations of D_init (Eq. 3)
   TD update     ``update`` on 64 transitions with 16 observations of D_init, the target
-                network run on every o' (cache off) and with the target cache on
+                network run on every o' (cache off) and with the target cache on; and at
+                today's batch of 32, as TDQN (no critic) and as TDQN+VIAS (16 of D_init;
+                the critic's values on every 3rd step: Prepare Food asks every 2 to 4)
   acting        ``q_values`` of 1 state (the walk's observations in their order, as a run
                 acts: each shares a prefix with the one before) and of 10 states
 
@@ -50,6 +52,8 @@ def measure(task: str, repeats: int, profile: bool = False) -> None:
     learner = build_learner(config.agent, tokenizer, env, seed=0)
     rng = np.random.default_rng(0)
     replay, init, seen, every_obs = make_replay(config.agent), InitBuffer(), set(), []
+    # as a run's replay: TDQN's (no critic) and VIAS's (the critic asked every 3rd step)
+    unasked, sparse = make_replay(config.agent), make_replay(config.agent)
     observation, info = env.reset(seed=0)
     for _ in range(6000):
         admissible = info["admissible_ids"]
@@ -60,11 +64,13 @@ def measure(task: str, repeats: int, profile: bool = False) -> None:
             seen.add(observation)
             init.add(tokens, admissible, rng.random(len(admissible)))
         following, reward, terminated, truncated, next_info = env.step(info["admissible"][action])
-        replay.add(Transition(
-            obs=tokens, action=tuple(admissible[action]), reward=reward,
-            next_obs=tokenizer.encode(following), terminated=terminated,
-            next_admissible=next_info["admissible_ids"], f=float(rng.random()),
-            admissible=admissible, f_admissible=rng.random(len(admissible))))
+        step = dict(obs=tokens, action=tuple(admissible[action]), reward=reward,
+                    next_obs=tokenizer.encode(following), terminated=terminated,
+                    next_admissible=next_info["admissible_ids"], admissible=admissible)
+        asked = dict(f=float(rng.random()), f_admissible=rng.random(len(admissible)))
+        replay.add(Transition(**step, **asked))
+        unasked.add(Transition(**step))
+        sparse.add(Transition(**step, **(asked if len(every_obs) % 3 == 0 else {})))
         if terminated or truncated:
             following, next_info = env.reset()
         observation, info = following, next_info
@@ -84,6 +90,13 @@ def measure(task: str, repeats: int, profile: bool = False) -> None:
         stats = learner.update(batch, init.sample(16, sample_rng), 1.0)
         replay.update_priorities(batch.indices, stats.pop("td_errors"))
 
+    def td_update_at(buffer, size, with_init):
+        def call():
+            batch = buffer.sample(size, sample_rng)
+            stats = learner.update(batch, init.sample(16, sample_rng) if with_init else None)
+            buffer.update_priorities(batch.indices, stats.pop("td_errors"))
+        return call
+
     sample_rng = np.random.default_rng(1)
     if profile:
         profile_td_update(td_update, repeats)
@@ -97,6 +110,8 @@ def measure(task: str, repeats: int, profile: bool = False) -> None:
     rows["TD update, 64 + 16 D_init, target on every o'"] = ms(td_update)
     learner.config.target_cache_size = cache
     rows["TD update, 64 + 16 D_init, target cache on"] = ms(td_update)
+    rows["TD update, 32, no critic (TDQN)"] = ms(td_update_at(unasked, 32, False))
+    rows["TD update, 32 + 16 D_init, f every 3rd step"] = ms(td_update_at(sparse, 32, True))
     states = [tokenizer.encode(o) for o in sorted(seen)[:10]]
     actions = [np.array([[0, 0, 0]])] * 10
     walk = itertools.cycle(every_obs)

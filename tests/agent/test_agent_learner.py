@@ -19,8 +19,9 @@ from agent_testlib import (
     random_transition,
 )
 
-from vias.agent import AgentConfig, PrioritizedReplay, TDQNLearner, Transition, collate
-from vias.agent.network import action_values
+from vias.agent import AgentConfig, PrioritizedReplay, TDQNLearner, Transition, collate, losses
+from vias.agent.learner import CriticPairWeights
+from vias.agent.network import action_values, head_values
 from vias.agent.replay.init_buffer import InitBuffer
 
 # VAS on the taken action's f: the transitions of these tests carry f, not f_admissible.
@@ -343,6 +344,37 @@ def test_vas_on_admissible_actions_is_the_mean_over_the_answered_ones():
     stats = lrn.update(batch)
     assert stats["vas_loss"] == pytest.approx(float(np.mean(expected)), rel=1e-5)
     assert stats["vas_fraction"] == pytest.approx(len(expected) / 8)
+
+
+def _vas_over_every_pair(lrn, heads, batch, pairs):
+    """The admissible VAS term computed over every pair, answered or not (the reference)."""
+    adm_q, adm_mask = head_values(heads, batch.obs_index[batch.adm_row], batch.adm_actions,
+                                  lrn.arity)
+    return losses.vas_loss_admissible(
+        adm_q, adm_mask, batch.adm_f, batch.adm_row, len(batch), lrn.config.critic_fit,
+        None if pairs is None else pairs.admissible)
+
+
+@pytest.mark.parametrize("answered", ["some", "none"])
+def test_vas_on_the_answered_pairs_alone_changes_no_bit(answered, monkeypatch):
+    rng = np.random.default_rng(5)
+    ts = [random_transition(rng) for _ in range(12)]
+    if answered == "some":  # a third of the transitions asked, a few of their answers NaN
+        ts = _with_critic_values(ts[:4], rng) + ts[4:]
+    batch = collate(ts, np.arange(12))
+    pairs = CriticPairWeights(admissible=torch.linspace(0.1, 1.0, len(batch.adm_row)),
+                              taken=torch.ones(12))
+    fast, reference = (learner(vas_actions="admissible", vas_lambda=2.0) for _ in range(2))
+    monkeypatch.setattr(reference, "_vas_admissible",
+                        lambda heads, b, p: _vas_over_every_pair(reference, heads, b, p))
+    for _ in range(3):
+        stats_fast, stats_reference = fast.update(batch, pairs=pairs), reference.update(
+            batch, pairs=pairs)
+        assert stats_fast.pop("td_errors").tolist() == stats_reference.pop("td_errors").tolist()
+        assert stats_fast == stats_reference
+    assert (stats_fast["vas_fraction"] > 0) == (answered == "some")
+    for a, b in zip(params(fast.online), params(reference.online), strict=True):
+        assert torch.equal(a, b)
 
 
 def test_vas_on_admissible_actions_moves_the_actions_not_taken():

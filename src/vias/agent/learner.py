@@ -80,8 +80,9 @@ class TDQNLearner:
             ).to(self.device)
         self.target = copy.deepcopy(self.online).requires_grad_(False)
         # Polyak average of the online weights: the greedy policy (policy_averaging > 0)
-        self.averaged = (copy.deepcopy(self.online).requires_grad_(False)
-                         if config.policy_averaging > 0 else None)
+        self._averaged = (copy.deepcopy(self.online).requires_grad_(False)
+                          if config.policy_averaging > 0 else None)
+        self._averaged_behind = False  # VIS moved the online weights since the last copy
         self.optimizer = _adam(self.online.parameters(), config.lr)
         self.n_updates = 0
         self.n_pretrain_steps = 0
@@ -155,13 +156,7 @@ class TDQNLearner:
             )
         td = losses.td_loss(head_q, mask, y, cfg.huber_delta, cfg.td_fit)
         if cfg.vas_actions == "admissible":
-            adm_q, adm_mask = head_values(
-                heads, batch.obs_index[batch.adm_row], batch.adm_actions, self.arity
-            )
-            vas, known = losses.vas_loss_admissible(
-                adm_q, adm_mask, batch.adm_f, batch.adm_row, len(batch), cfg.critic_fit,
-                None if pairs is None else pairs.admissible.to(self.device),
-            )
+            vas, known = self._vas_admissible(heads, batch, pairs)
         else:
             vas, known = losses.vas_loss(head_q, mask, batch.f, cfg.critic_fit,
                                          None if pairs is None else pairs.taken.to(self.device))
@@ -221,6 +216,24 @@ class TDQNLearner:
         out["td_errors"] = abs_td.cpu().numpy()
         return out
 
+    def _vas_admissible(self, heads: Heads, batch: Batch, pairs: CriticPairWeights | None
+                        ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The VAS term over the admissible actions the query answered (Eq. 4 as a loss),
+        with Q(o, a') computed for those pairs alone: an unanswered pair's term is exactly
+        0 in value and gradient, so leaving it out changes no bit, and most pairs are
+        unanswered (a critic is asked every few steps; never without one)."""
+        asked = torch.nonzero(~torch.isnan(batch.adm_f)).squeeze(1)
+        if len(asked) == 0:
+            zeros = torch.zeros(len(batch), device=self.device)
+            return zeros, zeros.bool()
+        rows = batch.adm_row[asked]
+        adm_q, adm_mask = head_values(heads, batch.obs_index[rows], batch.adm_actions[asked],
+                                      self.arity)
+        return losses.vas_loss_admissible(
+            adm_q, adm_mask, batch.adm_f[asked], rows, len(batch), self.config.critic_fit,
+            None if pairs is None else pairs.admissible.to(self.device)[asked],
+        )
+
     def pretrain_step(self, init: InitBatch, averaging: float = 0.0) -> dict[str, float]:
         """One VIS step (Eq. 3) on a sample of D_init: minimise (f - Q(o, a))^2.
 
@@ -238,8 +251,9 @@ class TDQNLearner:
                 self._averaged_steps += 1
                 _move_towards(self.iterate_average, self.online,
                               max(averaging, 1.0 / self._averaged_steps))
-        if self.averaged is not None:  # training starts from the pre-trained weights
-            self.averaged.load_state_dict(self.online.state_dict())
+        # training starts from the pre-trained weights: the policy's average is set to them
+        # when it is next read, not copied after every VIS update
+        self._averaged_behind = self._averaged is not None
         self.n_pretrain_steps += 1
         return {"vis_loss": float(loss.detach()), "grad_norm": float(grad_norm)}
 
@@ -250,8 +264,7 @@ class TDQNLearner:
         if self.iterate_average is not None:
             self.online.load_state_dict(self.iterate_average.state_dict())
             self.iterate_average = None
-            if self.averaged is not None:
-                self.averaged.load_state_dict(self.online.state_dict())
+            self._averaged_behind = self._averaged is not None
         self.sync_target()
 
     @torch.no_grad()
@@ -303,6 +316,15 @@ class TDQNLearner:
         """Copy the online network into the target network."""
         self.target.load_state_dict(self.online.state_dict())
         self._target_cache.clear()
+
+    @property
+    def averaged(self) -> TDQNNetwork | None:
+        """The Polyak average of the online weights (None without ``policy_averaging``),
+        first set to the online weights where VIS moved them since it was last read."""
+        if self._averaged_behind:
+            self._averaged.load_state_dict(self.online.state_dict())
+            self._averaged_behind = False
+        return self._averaged
 
     def _td_learning_rate(self) -> float:
         """lr, rising linearly over the first ``lr_warmup_updates`` TD updates."""
