@@ -2,7 +2,7 @@
 code and on the code of another commit, in CPU milliseconds.
 
     python benchmarks/update_speed.py [--baseline 4b69bb0] [--task prepare-food]
-                                      [--repeats 60] [--profile]
+                                      [--repeats 60] [--profile | --floor]
 
 Data (the same on both codes, from one seed): 6,000 steps of a uniform-random agent on the
 task's train split (paper protocol); D_init holds its first 1,500 distinct observations
@@ -18,6 +18,8 @@ computed before timing (a run computes them once per observation). Timed, as the
   acting        ``q_values`` of 1 state (the walk's observations in their order, as a run
                 acts: each shares a prefix with the one before) and of 10 states
 
+With ``--floor``, this code alone, each call at the model's sizes and at hidden and embedding
+size 4 (the same calls over products a thousand times smaller): what is not arithmetic.
 With ``--profile``, this code alone: where a TD update's time goes, from cProfile over
 ``--repeats`` updates (the profiler's own cost inflates calls with many small parts; read
 the shares): the trie GRU's forward and backward, the rest of the backward, the target
@@ -36,7 +38,7 @@ import time
 from pathlib import Path
 
 
-def measure(task: str, repeats: int, profile: bool = False) -> None:
+def measure(task: str, repeats: int, profile: bool = False, width: int | None = None) -> None:
     import numpy as np
     import torch
 
@@ -47,6 +49,8 @@ def measure(task: str, repeats: int, profile: bool = False) -> None:
 
     torch.set_num_threads(1)
     config = RunConfig(task=task, method="tdqn-vias", critic="oracle:0.05")
+    if width is not None:  # the same calls on products a thousand times smaller
+        config.agent.hidden_size = config.agent.embedding_dim = width
     env = config.make_env("train")
     tokenizer = Tokenizer(env.vocabulary_words(), max_len=config.agent.max_tokens)
     learner = build_learner(config.agent, tokenizer, env, seed=0)
@@ -118,6 +122,9 @@ def measure(task: str, repeats: int, profile: bool = False) -> None:
     rows["acting, 1 state"] = ms(lambda: learner.q_values([next(walk)], actions[:1]),
                                  5 * repeats)
     rows["acting, 10 states"] = ms(lambda: learner.q_values(states, actions), 5 * repeats)
+    import vias
+
+    print(f"source\t{vias.__file__}")
     for name, value in rows.items():
         print(f"{name}\t{value:.2f}")
 
@@ -153,6 +160,41 @@ def profile_td_update(td_update, repeats: int) -> None:
         print(f"   {label:<22} {1000 * cumulative / repeats:7.2f}")
 
 
+def child_args(args) -> list[str]:
+    return ["--task", args.task, "--repeats", str(args.repeats)]
+
+
+def run_child(src: Path, extra: list[str]) -> dict[str, float]:
+    """The figures of ``measure`` in a fresh process running the vias in ``src``."""
+    src = Path(src).resolve()
+    child = subprocess.run([sys.executable, __file__, "--child", *extra],
+                           env={**os.environ, "PYTHONPATH": str(src)},
+                           capture_output=True, text=True, check=True)
+    rows = dict(line.split("\t") for line in child.stdout.splitlines())
+    source = Path(rows.pop("source")).resolve()
+    if not source.is_relative_to(src):  # an installed vias would measure the wrong code
+        raise SystemExit(f"the child imported vias from {source}, not from {src}")
+    return {row: float(value) for row, value in rows.items()}
+
+
+def print_floor(task: str, repeats: int) -> None:
+    """Each call at the model's hidden and embedding sizes and at 4: the same torch calls
+    over products a thousand times smaller, so the second column is what the calls cost
+    whatever their arithmetic (Python, the dispatcher, small tensors), and its share is what
+    faster products could never remove."""
+    print(f"{task}, CPU ms of one call (mean of {repeats}), this code; load average "
+          f"{os.getloadavg()[0]:.1f}")
+    src = Path(__file__).resolve().parents[1] / "src"
+    figures = {width: run_child(src, ["--task", task, "--repeats", str(repeats)]
+                                + ([] if width is None else ["--width", str(width)]))
+               for width in (None, 4)}
+    print(f"   {'':<48} {'model':>10} {'width 4':>10} {'floor':>7}")
+    for row, full in figures[None].items():
+        floor = figures[4][row]
+        print(f"   {row:<48} {full:10.2f} {floor:10.2f} {floor / full:6.0%}")
+    print(f"   load average at the end {os.getloadavg()[0]:.1f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline", default="4b69bb0")
@@ -160,30 +202,36 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=60)
     parser.add_argument("--profile", action="store_true",
                         help="this code only: where a TD update's time goes (cProfile)")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="measure the two codes in turn this many times, keep each fastest")
+    parser.add_argument("--floor", action="store_true",
+                        help="this code only: each call at the model's width and at width 4")
+    parser.add_argument("--width", type=int, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child or args.profile:
-        measure(args.task, args.repeats, profile=args.profile)
+        measure(args.task, args.repeats, profile=args.profile, width=args.width)
+        return
+    if args.floor:
+        print_floor(args.task, args.repeats)
         return
     from grid_speed import ROOT, export_commit
 
-    print(f"{args.task}, CPU ms of one call (mean of {args.repeats}); load average "
-          f"{os.getloadavg()[0]:.1f}")
+    print(f"{args.task}, CPU ms of one call (mean of {args.repeats}, the fastest of "
+          f"{args.rounds} rounds, the codes in turn); load average {os.getloadavg()[0]:.1f}")
     with tempfile.TemporaryDirectory(prefix="vias-update-speed-") as folder:
         codes = {"this code": ROOT / "src",
                  args.baseline: export_commit(args.baseline, Path(folder))}
-        figures = {}
-        for name, src in codes.items():
-            child = subprocess.run(
-                [sys.executable, __file__, "--child", "--task", args.task, "--repeats",
-                 str(args.repeats)], env={**os.environ, "PYTHONPATH": str(src)},
-                capture_output=True, text=True, check=True)
-            figures[name] = dict(line.split("\t") for line in child.stdout.splitlines())
+        figures: dict[str, dict[str, float]] = {}
+        for _ in range(args.rounds):  # the codes in turn; each call's fastest round is kept
+            for name, src in codes.items():
+                rows = run_child(src, [*child_args(args)])
+                figures[name] = {row: min(value, figures.get(name, {}).get(row, value))
+                                 for row, value in rows.items()}
     print(f"   {'':<48} {'this code':>10} {args.baseline:>10} {'ratio':>7}")
     for row, ours in figures["this code"].items():
         theirs = figures[args.baseline][row]
-        print(f"   {row:<48} {float(ours):10.2f} {float(theirs):10.2f} "
-              f"x{float(theirs) / float(ours):6.2f}")
+        print(f"   {row:<48} {ours:10.2f} {theirs:10.2f} x{theirs / ours:6.2f}")
     print(f"   load average at the end {os.getloadavg()[0]:.1f}")
 
 
