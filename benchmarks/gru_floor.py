@@ -1,6 +1,6 @@
 """How much of the trie GRU's time is arithmetic, and how much the fixed cost of its steps?
 
-    python benchmarks/gru_floor.py [--task prepare-food] [--batch 64] [--repeats 40]
+    python benchmarks/gru_floor.py [--task prepare-food] [--batch 64] [--repeats 40] [--script]
 
 The trie GRU (``vias.agent.gru``) runs one Python step per depth of the batch's trie, each
 a handful of torch calls. Each call has a fixed cost (Python, the dispatcher, allocating
@@ -16,6 +16,11 @@ for the forward alone (targets, acting on batches) and the forward with the back
 [nodes x H] x [H x 2H] and the backward's [nodes x 3H] x [3H x H] at this trie's mean
 nodes per step, against a large ``torch.mm`` in the same process (the machine's dense
 rate): how far the products themselves are from the machine.
+
+With ``--script``, 3.: the forward's loop and the backward's loop over the steps, as they are
+and compiled with TorchScript (``torch.jit.script``: the same torch calls in the same order,
+so the same bits, without Python between them), at the model's hidden size and at 4: how
+much of the floor is Python's and how much the calls' own.
 
 Data: ``--batch`` distinct observations of a uniform-random walk (seed 0, paper protocol),
 words as tokens as the agent reads them. CPU time of this process, best of ``--repeats``
@@ -86,6 +91,101 @@ def gru_ms(trie: PrefixTrie, hidden: int, repeats: int) -> tuple[float, float]:
     return best_ms(forward, repeats), best_ms(forward_backward, repeats)
 
 
+def scripted_loops():
+    """The forward's and the backward's loops of ``vias.agent.gru``, compiled (imported
+    only with ``--script``: TorchScript compiles when the function is defined)."""
+
+    @torch.jit.script
+    def forward_loop(gi_rz: list[torch.Tensor], gi_n: list[torch.Tensor],
+                     parent: list[torch.Tensor], hp: list[torch.Tensor], rz: list[torch.Tensor],
+                     gh_n: list[torch.Tensor], cand: list[torch.Tensor], out: list[torch.Tensor],
+                     w_rz_t: torch.Tensor, w_n_t: torch.Tensor, b_hn: torch.Tensor, hidden: int):
+        for t in range(len(out)):
+            if t == 0:
+                hp[0].zero_()
+            else:
+                torch.index_select(out[t - 1], 0, parent[t], out=hp[t])
+            torch.addmm(gi_rz[t], hp[t], w_rz_t, out=rz[t])
+            rz[t].sigmoid_()
+            torch.addmm(b_hn, hp[t], w_n_t, out=gh_n[t])
+            torch.addcmul(gi_n[t], rz[t][:, :hidden], gh_n[t], out=cand[t])
+            cand[t].tanh_()
+            torch.lerp(cand[t], hp[t], rz[t][:, hidden:], out=out[t])
+
+    @torch.jit.script
+    def backward_loop(dh: list[torch.Tensor], dgh: list[torch.Tensor],
+                      dgh_flat: list[torch.Tensor], coeff: list[torch.Tensor],
+                      z: list[torch.Tensor], parent: list[torch.Tensor],
+                      to_parent: list[torch.Tensor], w_hh: torch.Tensor):
+        for t in range(len(dh) - 1, -1, -1):
+            torch.mul(coeff[t], dh[t].unsqueeze(1), out=dgh[t])
+            if t > 0:
+                torch.mm(dgh_flat[t], w_hh, out=to_parent[t])
+                to_parent[t].addcmul_(dh[t], z[t])
+                dh[t - 1].index_add_(0, parent[t], to_parent[t])
+
+    return forward_loop, backward_loop
+
+
+def loop_ms(trie: PrefixTrie, hidden: int, repeats: int, loops) -> dict[str, float]:
+    """Best CPU ms of the forward's and the backward's loops, in Python (``gru.py``'s, for
+    the forward; the backward's written out as in ``_TrieGRU.backward``) and compiled; and
+    whether the compiled ones give the same bits."""
+    forward_loop, backward_loop = loops
+    generator = torch.Generator().manual_seed(0)
+    sizes, n = trie.sizes, trie.n_nodes
+    gi = torch.randn(n, 3 * hidden, generator=generator)
+    w_hh = 0.1 * torch.randn(3 * hidden, hidden, generator=generator)
+    b_hn = torch.randn(hidden, generator=generator)
+
+    def forward_compiled():
+        buffers = [gi.new_empty(n, width) for width in (hidden, hidden, 2 * hidden, hidden,
+                                                        hidden)]
+        out, hp, rz, gh_n, cand = buffers
+        forward_loop(list(gi[:, : 2 * hidden].split(sizes)), list(gi[:, 2 * hidden :].split(sizes)),
+                     list(trie.parent.split(sizes)), list(hp.split(sizes)), list(rz.split(sizes)),
+                     list(gh_n.split(sizes)), list(cand.split(sizes)), list(out.split(sizes)),
+                     w_hh[: 2 * hidden].t(), w_hh[2 * hidden :].t(), b_hn, hidden)
+        return out, hp, gh_n, rz, cand
+
+    coeff = torch.randn(n, 3 * hidden, generator=generator)
+    z, dh_start = torch.rand(n, hidden, generator=generator), torch.randn(n, hidden,
+                                                                          generator=generator)
+
+    def views(dh, dgh, to_parent):
+        return (dh.split(sizes), dgh.view(n, 3, hidden).split(sizes), dgh.split(sizes),
+                coeff.view(n, 3, hidden).split(sizes), z.split(sizes), trie.parent.split(sizes),
+                to_parent.split(sizes))
+
+    def backward_python(dh):
+        dh_s, dgh_s, dgh_flat_s, coeff_s, z_s, parent_s, to_parent_s = views(
+            dh, gi.new_empty(n, 3 * hidden), gi.new_empty(n, hidden))
+        for t in range(len(sizes) - 1, -1, -1):
+            torch.mul(coeff_s[t], dh_s[t].unsqueeze(1), out=dgh_s[t])
+            if t > 0:
+                torch.mm(dgh_flat_s[t], w_hh, out=to_parent_s[t])
+                to_parent_s[t].addcmul_(dh_s[t], z_s[t])
+                dh_s[t - 1].index_add_(0, parent_s[t], to_parent_s[t])
+        return dh
+
+    def backward_compiled(dh):
+        parts = views(dh, gi.new_empty(n, 3 * hidden), gi.new_empty(n, hidden))
+        backward_loop(*[list(part) for part in parts], w_hh)
+        return dh
+
+    same = (all(torch.equal(a, b) for a, b in zip(_forward_steps(gi, w_hh, b_hn, trie),
+                                                    forward_compiled(), strict=True))
+            and torch.equal(backward_python(dh_start.clone()), backward_compiled(dh_start.clone())))
+    return {
+        "forward, Python": best_ms(lambda: _forward_steps(gi, w_hh, b_hn, trie), repeats),
+        "forward, TorchScript": best_ms(forward_compiled, repeats),
+        "backward loop, Python": best_ms(lambda: backward_python(dh_start.clone()), repeats),
+        "backward loop, TorchScript": best_ms(lambda: backward_compiled(dh_start.clone()),
+                                              repeats),
+        "same bits": same,
+    }
+
+
 def product_rate(rows: int, inner: int, outer: int, repeats: int) -> float:
     """Multiply-adds per CPU second of ``torch.mm`` [rows x inner] x [inner x outer]."""
     a, b = torch.randn(rows, inner), torch.randn(inner, outer)
@@ -100,6 +200,8 @@ def main() -> None:
     parser.add_argument("--task", default="prepare-food")
     parser.add_argument("--batch", type=int, default=64)
     parser.add_argument("--repeats", type=int, default=40)
+    parser.add_argument("--script", action="store_true",
+                        help="also the two loops compiled with TorchScript")
     args = parser.parse_args()
     torch.set_num_threads(1)
     hidden = RunConfig(task=args.task).agent.hidden_size
@@ -129,6 +231,20 @@ def main() -> None:
         rate = product_rate(*shape, args.repeats)
         print(f"   {name:<26} [{shape[0]} x {shape[1]}] x [{shape[1]} x {shape[2]}]: "
               f"{rate / 1e9:5.1f}  (dense / this: x{dense / rate:.1f})")
+    if args.script:
+        loops = scripted_loops()
+        at_model, at_floor = (loop_ms(trie, width, args.repeats, loops) for width in (hidden, 4))
+        print(f"3. the loops in Python and in TorchScript, best CPU ms of {args.repeats} "
+              f"(the same bits: {at_model['same bits'] and at_floor['same bits']}):")
+        print(f"   {'':<28} {'H = ' + str(hidden):>9} {'H = 4':>9}")
+        for name in ("forward, Python", "forward, TorchScript", "backward loop, Python",
+                     "backward loop, TorchScript"):
+            print(f"   {name:<28} {at_model[name]:9.2f} {at_floor[name]:9.2f}")
+        for part in ("forward", "backward loop"):
+            gains = [at[f"{part}, Python"] / at[f"{part}, TorchScript"]
+                     for at in (at_model, at_floor)]
+            print(f"   {part}: TorchScript x{gains[0]:.2f} at H = {hidden}, "
+                  f"x{gains[1]:.2f} at H = 4")
 
 
 if __name__ == "__main__":
