@@ -2,7 +2,7 @@
 code and on the code of another commit, in CPU milliseconds.
 
     python benchmarks/update_speed.py [--baseline 4b69bb0] [--task prepare-food]
-                                      [--repeats 60] [--profile | --floor]
+                                      [--repeats 60] [--profile [--width N] | --floor]
 
 Data (the same on both codes, from one seed): 6,000 steps of a uniform-random agent on the
 task's train split (paper protocol); D_init holds its first 1,500 distinct observations
@@ -23,7 +23,8 @@ size 4 (the same calls over products a thousand times smaller): what is not arit
 With ``--profile``, this code alone: where a TD update's time goes, from cProfile over
 ``--repeats`` updates (the profiler's own cost inflates calls with many small parts; read
 the shares): the trie GRU's forward and backward, the rest of the backward, the target
-network (its cache misses), the heads and the per-action scorer.
+network (its cache misses), the heads and the per-action scorer; ``--width 4`` with it:
+where the calls' fixed cost goes.
 """
 
 from __future__ import annotations
@@ -206,7 +207,9 @@ def main() -> None:
                         help="measure the two codes in turn this many times, keep each fastest")
     parser.add_argument("--floor", action="store_true",
                         help="this code only: each call at the model's width and at width 4")
-    parser.add_argument("--width", type=int, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--width", type=int, default=None,
+                        help="hidden and embedding size of the child's network (default: the "
+                             "model's); with --profile, where the fixed cost goes")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child or args.profile:
