@@ -36,7 +36,7 @@ import numpy as np
 import torch
 
 from vias.agent import Tokenizer
-from vias.agent.gru import PrefixTrie, _forward_steps, trie_gru
+from vias.agent.gru import PrefixTrie, _backward_steps, _forward_steps, trie_gru
 from vias.train.config import RunConfig
 
 
@@ -128,9 +128,9 @@ def scripted_loops():
 
 
 def loop_ms(trie: PrefixTrie, hidden: int, repeats: int, loops) -> dict[str, float]:
-    """Best CPU ms of the forward's and the backward's loops, in Python (``gru.py``'s, for
-    the forward; the backward's written out as in ``_TrieGRU.backward``) and compiled; and
-    whether the compiled ones give the same bits."""
+    """Best CPU ms of the forward's and the backward's loops, in Python (``gru.py``'s
+    ``_forward_steps`` and ``_backward_steps``) and compiled; and whether the compiled ones
+    give the same bits."""
     forward_loop, backward_loop = loops
     generator = torch.Generator().manual_seed(0)
     sizes, n = trie.sizes, trie.n_nodes
@@ -152,25 +152,16 @@ def loop_ms(trie: PrefixTrie, hidden: int, repeats: int, loops) -> dict[str, flo
     z, dh_start = torch.rand(n, hidden, generator=generator), torch.randn(n, hidden,
                                                                           generator=generator)
 
-    def views(dh, dgh, to_parent):
-        return (dh.split(sizes), dgh.view(n, 3, hidden).split(sizes), dgh.split(sizes),
-                coeff.view(n, 3, hidden).split(sizes), z.split(sizes), trie.parent.split(sizes),
-                to_parent.split(sizes))
-
     def backward_python(dh):
-        dh_s, dgh_s, dgh_flat_s, coeff_s, z_s, parent_s, to_parent_s = views(
-            dh, gi.new_empty(n, 3 * hidden), gi.new_empty(n, hidden))
-        for t in range(len(sizes) - 1, -1, -1):
-            torch.mul(coeff_s[t], dh_s[t].unsqueeze(1), out=dgh_s[t])
-            if t > 0:
-                torch.mm(dgh_flat_s[t], w_hh, out=to_parent_s[t])
-                to_parent_s[t].addcmul_(dh_s[t], z_s[t])
-                dh_s[t - 1].index_add_(0, parent_s[t], to_parent_s[t])
+        _backward_steps(dh, coeff, z, w_hh, trie)
         return dh
 
     def backward_compiled(dh):
-        parts = views(dh, gi.new_empty(n, 3 * hidden), gi.new_empty(n, hidden))
-        backward_loop(*[list(part) for part in parts], w_hh)
+        dgh, to_parent = gi.new_empty(n, 3 * hidden), gi.new_empty(n, hidden)
+        backward_loop(list(dh.split(sizes)), list(dgh.view(n, 3, hidden).split(sizes)),
+                      list(dgh.split(sizes)), list(coeff.view(n, 3, hidden).split(sizes)),
+                      list(z.split(sizes)), list(trie.parent.split(sizes)),
+                      list(to_parent.split(sizes)), w_hh)
         return dh
 
     same = (all(torch.equal(a, b) for a, b in zip(_forward_steps(gi, w_hh, b_hn, trie),

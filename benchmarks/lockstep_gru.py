@@ -53,66 +53,35 @@ def trie_of(sequences: list[np.ndarray]) -> PrefixTrie:
     return PrefixTrie.from_tokens(tokens, lengths)
 
 
-def lockstep_forward(gis: list[torch.Tensor], w_hh: torch.Tensor, b_hn: torch.Tensor,
-                     tries: list[PrefixTrie]) -> tuple[list[torch.Tensor], tuple]:
-    """h of every node of each run's trie, all runs in one loop over the depths, and the
-    padded layout (for ``step_loop_only``).
-
-    gis[r]: [N_r, 3H] run r's input terms; w_hh [R, 3H, H]; b_hn [R, H]. Depth t holds
-    ``max_r sizes_r[t]`` padded rows per run; a padded row's parent is row 0 (its state is
-    computed and never read).
-    """
-    runs, hidden = len(tries), w_hh.shape[2]
+def padded_layout(gis: list[torch.Tensor], tries: list[PrefixTrie]):
+    """Every run's input terms and parents in one [R, sum of widths, ...] layout: depth t holds
+    ``max_r sizes_r[t]`` rows per run; a padded row's parent is row 0 (its state is computed
+    and never read). Returns gi, parent, the widths and each depth's first row."""
+    runs, three_h = len(tries), gis[0].shape[1]
     depth = max(len(trie.sizes) for trie in tries)
     width = [max(trie.sizes[t] if t < len(trie.sizes) else 0 for trie in tries)
              for t in range(depth)]
-    gi = torch.zeros(runs, sum(width), 3 * hidden)
+    gi = torch.zeros(runs, sum(width), three_h)
     parent = torch.zeros(runs, sum(width), dtype=torch.long)
     starts = np.concatenate([[0], np.cumsum(width)])
-    for r, trie in enumerate(tries):  # scatter each run's nodes into the padded layout
+    for r, trie in enumerate(tries):
         offsets = np.concatenate([[0], np.cumsum(trie.sizes)])
         for t, size in enumerate(trie.sizes):
             gi[r, starts[t] : starts[t] + size] = gis[r][offsets[t] : offsets[t] + size]
             parent[r, starts[t] : starts[t] + size] = trie.parent[offsets[t] : offsets[t] + size]
+    return gi, parent, width, starts
+
+
+def lockstep_steps(gi: torch.Tensor, parent: torch.Tensor, width: list[int],
+                   w_hh: torch.Tensor, b_hn: torch.Tensor) -> torch.Tensor:
+    """h of every row of the padded layout, all runs in one loop over the depths (what a
+    lockstep trainer would pay a step; the layout would come from its trie builder).
+    w_hh [R, 3H, H]; b_hn [R, H]."""
+    runs, rows, hidden = gi.shape[0], gi.shape[1], w_hh.shape[2]
     w_rz_t = w_hh[:, : 2 * hidden].transpose(1, 2)  # [R, H, 2H]
     w_n_t = w_hh[:, 2 * hidden :].transpose(1, 2)  # [R, H, H]
-    out = torch.empty(runs, sum(width), hidden)
-    hp = torch.zeros(runs, sum(width), hidden)
-    rz = torch.empty(runs, sum(width), 2 * hidden)
-    gh_n = torch.empty(runs, sum(width), hidden)
-    cand = torch.empty(runs, sum(width), hidden)
-    bias_n = b_hn.unsqueeze(1)
-    views = zip(*(x.split(width, 1) for x in (gi[..., : 2 * hidden], gi[..., 2 * hidden :],
-                                               parent, hp, rz, gh_n, cand, out)), strict=True)
-    before = None
-    for gi_rz_t, gi_n_t, parent_t, hp_t, rz_t, gh_n_t, n_t, out_t in views:
-        if before is not None:
-            torch.gather(before, 1, parent_t.unsqueeze(2).expand(-1, -1, hidden), out=hp_t)
-        torch.baddbmm(gi_rz_t, hp_t, w_rz_t, out=rz_t)
-        rz_t.sigmoid_()
-        torch.baddbmm(bias_n, hp_t, w_n_t, out=gh_n_t)
-        torch.addcmul(gi_n_t, rz_t[..., :hidden], gh_n_t, out=n_t)
-        n_t.tanh_()
-        torch.lerp(n_t, hp_t, rz_t[..., hidden:], out=out_t)
-        before = out_t
-    results = []
-    for r, trie in enumerate(tries):  # gather each run's nodes back
-        rows = torch.cat([torch.arange(starts[t], starts[t] + size)
-                          for t, size in enumerate(trie.sizes)])
-        results.append(out[r, rows])
-    return results, (gi, w_hh, b_hn, parent, width)
-
-
-def step_loop_only(padded, runs: int, hidden: int) -> None:
-    """The lockstep loop alone, on layouts made beforehand (what a lockstep trainer would pay
-    a step; the scatter into the layout above is this benchmark's, done with numpy or in the
-    trie builder in a real one)."""
-    gi, w_hh, b_hn, parent, width = padded
-    w_rz_t = w_hh[:, : 2 * hidden].transpose(1, 2)
-    w_n_t = w_hh[:, 2 * hidden :].transpose(1, 2)
-    n = sum(width)
-    out, hp = torch.empty(runs, n, hidden), torch.zeros(runs, n, hidden)
-    rz, gh_n, cand = (torch.empty(runs, n, k * hidden) for k in (2, 1, 1))
+    out, hp = torch.empty(runs, rows, hidden), torch.zeros(runs, rows, hidden)
+    rz, gh_n, cand = (torch.empty(runs, rows, k * hidden) for k in (2, 1, 1))
     views = zip(*(x.split(width, 1) for x in (gi[..., : 2 * hidden], gi[..., 2 * hidden :],
                                                parent, hp, rz, gh_n, cand, out)), strict=True)
     before, bias_n = None, b_hn.unsqueeze(1)
@@ -126,6 +95,17 @@ def step_loop_only(padded, runs: int, hidden: int) -> None:
         n_t.tanh_()
         torch.lerp(n_t, hp_t, rz_t[..., hidden:], out=out_t)
         before = out_t
+    return out
+
+
+def lockstep_forward(gis: list[torch.Tensor], w_hh: torch.Tensor, b_hn: torch.Tensor,
+                     tries: list[PrefixTrie]) -> list[torch.Tensor]:
+    """h of every node of each run's trie (gis[r]: [N_r, 3H]), computed in lockstep."""
+    gi, parent, width, starts = padded_layout(gis, tries)
+    out = lockstep_steps(gi, parent, width, w_hh, b_hn)
+    return [out[r, torch.cat([torch.arange(starts[t], starts[t] + size)
+                              for t, size in enumerate(trie.sizes)])]
+            for r, trie in enumerate(tries)]
 
 
 def best_ms(call, repeats: int) -> float:
@@ -148,12 +128,13 @@ def compare(runs: int, observations, batch: int, hidden: int, rng, generator,
     w_hh = 0.1 * torch.randn(runs, 3 * hidden, hidden, generator=generator)
     b_hn = torch.randn(runs, hidden, generator=generator)
     own = [_forward_steps(gis[r], w_hh[r], b_hn[r], tries[r])[0] for r in range(runs)]
-    together, padded = lockstep_forward(gis, w_hh, b_hn, tries)
+    together = lockstep_forward(gis, w_hh, b_hn, tries)
     assert all(torch.allclose(a, b, atol=1e-5) for a, b in zip(own, together, strict=True))
+    gi, parent, width, _ = padded_layout(gis, tries)
     separate = best_ms(lambda: [_forward_steps(gis[r], w_hh[r], b_hn[r], tries[r])
                                 for r in range(runs)], repeats)
-    lockstep = best_ms(lambda: step_loop_only(padded, runs, hidden), repeats)
-    padding = runs * sum(padded[4]) / sum(t.n_nodes for t in tries) - 1
+    lockstep = best_ms(lambda: lockstep_steps(gi, parent, width, w_hh, b_hn), repeats)
+    padding = runs * sum(width) / sum(t.n_nodes for t in tries) - 1
     return separate, lockstep, padding
 
 

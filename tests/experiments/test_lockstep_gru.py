@@ -35,8 +35,9 @@ def test_runs_in_lockstep_give_each_runs_own_states():
     gis = [torch.randn(t.n_nodes, 3 * hidden, generator=generator) for t in tries]
     w_hh = torch.randn(3, 3 * hidden, hidden, generator=generator)
     b_hn = torch.randn(3, hidden, generator=generator)
-    together, padded = module.lockstep_forward(gis, w_hh, b_hn, tries)
-    assert sum(padded[4]) >= max(t.n_nodes for t in tries)  # each depth fits the widest run
+    together = module.lockstep_forward(gis, w_hh, b_hn, tries)
+    width = module.padded_layout(gis, tries)[2]
+    assert sum(width) >= max(t.n_nodes for t in tries)  # each depth fits the widest run
     for run, trie in enumerate(tries):
         own = _forward_steps(gis[run], w_hh[run], b_hn[run], trie)[0]
         torch.testing.assert_close(together[run], own, rtol=1e-5, atol=1e-6)

@@ -139,6 +139,33 @@ def _forward_steps(
     return out, hp, gh_n, rz, cand
 
 
+def _backward_steps(dh: torch.Tensor, coeff: torch.Tensor, z: torch.Tensor, w_hh: torch.Tensor,
+                    trie: PrefixTrie) -> torch.Tensor:
+    """Backpropagation through the trie, deepest step first: returns dL/d(W_hh h_parent +
+    b_hh) of every node [N, 3H]. ``dh`` [N, H] holds each node's own output gradient and
+    receives, per step, its children's gradients through their h_parent (in place)."""
+    n_nodes, hidden = z.shape
+    sizes = trie.sizes
+    dgh = dh.new_empty(n_nodes, 3 * hidden)
+    to_parent = dh.new_empty(n_nodes, hidden)  # dL/dh_parent through each node
+    dh_s = dh.split(sizes)
+    dgh_s = dgh.view(n_nodes, 3, hidden).split(sizes)
+    dgh_flat_s = dgh.split(sizes)
+    coeff_s = coeff.view(n_nodes, 3, hidden).split(sizes)
+    z_s = z.split(sizes)
+    parent_s = trie.parent.split(sizes)
+    to_parent_s = to_parent.split(sizes)
+    for t in range(len(sizes) - 1, -1, -1):
+        dh_t = dh_s[t]
+        torch.mul(coeff_s[t], dh_t.unsqueeze(1), out=dgh_s[t])
+        if t > 0:
+            up = to_parent_s[t]
+            torch.mm(dgh_flat_s[t], w_hh, out=up)
+            up.addcmul_(dh_t, z_s[t])
+            dh_s[t - 1].index_add_(0, parent_s[t], up)  # a node: the sum of its children
+    return dgh
+
+
 _aten = torch.ops.aten
 
 
@@ -165,26 +192,9 @@ class _TrieGRU(torch.autograd.Function):
         w_hh, z, a, coeff, hp = ctx.saved_tensors
         trie: PrefixTrie = ctx.trie
         n_nodes, hidden = z.shape
-        sizes = trie.sizes
         dh = grad_last.new_zeros(n_nodes, hidden)  # total dL/dh per node
         dh.index_add_(0, trie.last_index, grad_last)  # identical sequences: one node
-        dgh = grad_last.new_empty(n_nodes, 3 * hidden)  # dL/d(W_hh h_parent + b_hh)
-        to_parent = grad_last.new_empty(n_nodes, hidden)  # dL/dh_parent through each node
-        dh_s = dh.split(sizes)
-        dgh_s = dgh.view(n_nodes, 3, hidden).split(sizes)
-        dgh_flat_s = dgh.split(sizes)
-        coeff_s = coeff.view(n_nodes, 3, hidden).split(sizes)
-        z_s = z.split(sizes)
-        parent_s = trie.parent.split(sizes)
-        to_parent_s = to_parent.split(sizes)
-        for t in range(len(sizes) - 1, -1, -1):
-            dh_t = dh_s[t]
-            torch.mul(coeff_s[t], dh_t.unsqueeze(1), out=dgh_s[t])
-            if t > 0:
-                up = to_parent_s[t]
-                torch.mm(dgh_flat_s[t], w_hh, out=up)
-                up.addcmul_(dh_t, z_s[t])
-                dh_s[t - 1].index_add_(0, parent_s[t], up)  # a node: the sum of its children
+        dgh = _backward_steps(dh, coeff, z, w_hh, trie)
         grad_w_hh = dgh.t().mm(hp)
         grad_b_hn = dgh[:, 2 * hidden :].sum(0)
         torch.mul(dh, a, out=dgh[:, 2 * hidden :])  # d gi: the input's n-term is not scaled by r
