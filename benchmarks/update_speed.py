@@ -161,10 +161,6 @@ def profile_td_update(td_update, repeats: int) -> None:
         print(f"   {label:<22} {1000 * cumulative / repeats:7.2f}")
 
 
-def child_args(args) -> list[str]:
-    return ["--task", args.task, "--repeats", str(args.repeats)]
-
-
 def run_child(src: Path, extra: list[str]) -> dict[str, float]:
     """The figures of ``measure`` in a fresh process running the vias in ``src``."""
     src = Path(src).resolve()
@@ -228,7 +224,7 @@ def main() -> None:
         figures: dict[str, dict[str, float]] = {}
         for _ in range(args.rounds):  # the codes in turn; each call's fastest round is kept
             for name, src in codes.items():
-                rows = run_child(src, [*child_args(args)])
+                rows = run_child(src, ["--task", args.task, "--repeats", str(args.repeats)])
                 figures[name] = {row: min(value, figures.get(name, {}).get(row, value))
                                  for row, value in rows.items()}
     print(f"   {'':<48} {'this code':>10} {args.baseline:>10} {'ratio':>7}")
