@@ -27,7 +27,9 @@
    gives its fixed cost (everything up to the step-0 evaluation: VIS) and its cost per step;
    a 20,000-step run costs fixed + 20,000 x per step; VIS is computed once for TDQN+VIS and
    TDQN+VIAS of one (task, critic, seed), as ``vias sweep`` shares it; the other tasks are
-   taken to cost what ``--task`` costs, and two workers to share the work evenly.
+   taken to cost what ``--task`` costs, and two workers to share the work evenly. Then the
+   estimate split by phase: VIS's as timed, the rest of the cost per step as the short runs'
+   other phases (the critic's cut to its queries after step 0).
 3. Whole TDQN runs (``--reference-steps``) against the reference TDQN encoder (four
    ``nn.GRU`` over four strings: goal, room, what is held, previous action; embedding 128,
    hidden 128) in this process, in CPU seconds: both share the heads, the loss, the replay
@@ -198,23 +200,33 @@ def grid(args, root: Path) -> None:
     print(f"2. the 10-seed paper grid, extrapolated from one {args.grid_steps}-step run of "
           f"each kind on {args.task}:")
     measured: dict[tuple[str, str], tuple[float, float]] = {}
+    phases_of: dict[tuple[str, str], dict[str, float]] = {}
     total = 0.0
+    grid_phases = dict.fromkeys((*VIS_PHASES, "other before 0", *STEP_PHASES), 0.0)
     for method, critic, shared_vis in GRID:
         key = (method, critic)
         if key not in measured:
             if method == "tdqn-vias" and critic == "oracle:0.1" and \
                     ("tdqn-vias", "oracle:0.05") in measured:
                 measured[key] = measured[("tdqn-vias", "oracle:0.05")]  # the same work
+                phases_of[key] = phases_of[("tdqn-vias", "oracle:0.05")]
             else:
                 train_args = ["--task", args.task, "--method", method, "--critic",
                               critic if critic != "none" else "minilm",
                               "--steps", str(args.grid_steps), "--seed", "0"]
                 run = run_in_child(ROOT / "src", root / f"grid-{method}-{critic}", train_args)
                 measured[key] = fixed_and_per_step(run)
+                phases_of[key] = phases_after_vis(run)
         fixed, per_step = measured[key]
         vis = measured[("tdqn-vis", "minilm")][0] if shared_vis else 0.0
         cost = fixed - vis + GRID_STEPS * per_step
         total += cost
+        own_vis = {} if shared_vis else {phase: phases_of[key][phase] for phase in VIS_PHASES}
+        for phase, seconds in own_vis.items():
+            grid_phases[phase] += seconds
+        grid_phases["other before 0"] += fixed - vis - sum(own_vis.values())
+        for phase, share in step_shares(phases_of[key]).items():
+            grid_phases[phase] += GRID_STEPS * per_step * share
         print(f"   {method:<10} {critic:<12} fixed {fixed - vis:6.1f} s  per step "
               f"{1000 * per_step:5.2f} ms  -> {format_duration(cost)} a 20,000-step run",
               flush=True)
@@ -222,6 +234,35 @@ def grid(args, root: Path) -> None:
     grid_cpu = total * GRID_SEEDS * GRID_TASKS
     print(f"   {runs} runs: {grid_cpu / 3600:.1f} CPU hours; on {CORES} cores "
           f"{format_duration(grid_cpu / CORES)} (issue 23's goal: 5 hours)")
+    print("   where the grid's CPU goes (VIS's phases as timed; the rest before step 0: start-up, "
+          "VIS's critic, the first evaluation; the cost per step split as the runs' other phases)")
+    for phase, seconds in grid_phases.items():
+        print(f"     {phase:<15} {seconds * GRID_SEEDS * GRID_TASKS / 3600:5.1f} CPU h  "
+              f"{100 * seconds / total:5.1f} %")
+
+
+VIS_PHASES = ("vis_collection", "vis_updates")  # all before step 0
+# the phases a run's cost per step is made of
+STEP_PHASES = ("acting", "environment", "td_updates", "evaluation", "critic", "checkpoints")
+
+
+def phases_after_vis(run: RunCost) -> dict[str, float]:
+    """The run's phase split with the critic's time cut to its queries after step 0 (a run
+    times its phases over the whole run, and VIS's queries come before step 0; the split
+    assumes the same time a query)."""
+    phases = dict(run.result["cpu_seconds"])
+    first, last = (float(run.metrics[i].get("critic_queries") or 0) for i in (0, -1))
+    if last > 0:
+        phases["critic"] *= (last - first) / last
+    return phases
+
+
+def step_shares(phases: dict[str, float]) -> dict[str, float]:
+    """Each of STEP_PHASES' share of their sum in a run's split (what no phase times, as the
+    loop's own bookkeeping, is spread over them in proportion; an empty split: none)."""
+    after = {phase: phases.get(phase, 0.0) for phase in STEP_PHASES}
+    timed = sum(after.values())
+    return {phase: seconds / timed for phase, seconds in after.items()} if timed else {}
 
 
 class ReferenceEncoderNetwork(TDQNNetwork):

@@ -13,7 +13,10 @@ one after the other (R loops, today) against one loop over the depths whose ever
 all R runs: each depth's nodes padded to the largest run's count, the products batched over
 the runs' weights (``torch.baddbmm``). Prints CPU ms per run of each and the ratio, and checks
 that the lockstep states equal each run's own (to float rounding: a batched product sums in
-its own order). Not a feature: nothing in vias steps runs in lockstep yet.
+its own order). Beside them, the bound of lockstep (as ``lockstep_ceiling.py`` takes it for a
+whole update): one loop over the trie of all R batches, each run's tokens moved to ids of its
+own so that no node is shared across runs, with one set of weights (``mm``, no padding).
+Not a feature: nothing in vias steps runs in lockstep yet.
 """
 
 from __future__ import annotations
@@ -120,10 +123,12 @@ def best_ms(call, repeats: int) -> float:
 
 
 def compare(runs: int, observations, batch: int, hidden: int, rng, generator,
-            repeats: int) -> tuple[float, float, float]:
-    """Best CPU ms of R separate loops and of one lockstep loop, and the padding's share."""
-    tries = [trie_of([observations[i] for i in rng.integers(len(observations), size=batch)])
-             for _ in range(runs)]
+            repeats: int) -> tuple[float, float, float, float]:
+    """Best CPU ms of R separate loops, of one lockstep loop and of one loop over all runs'
+    nodes with one set of weights (the bound of lockstep), and the padding's share."""
+    batches = [[observations[i] for i in rng.integers(len(observations), size=batch)]
+               for _ in range(runs)]
+    tries = [trie_of(sequences) for sequences in batches]
     gis = [torch.randn(t.n_nodes, 3 * hidden, generator=generator) for t in tries]
     w_hh = 0.1 * torch.randn(runs, 3 * hidden, hidden, generator=generator)
     b_hn = torch.randn(runs, hidden, generator=generator)
@@ -134,8 +139,14 @@ def compare(runs: int, observations, batch: int, hidden: int, rng, generator,
     separate = best_ms(lambda: [_forward_steps(gis[r], w_hh[r], b_hn[r], tries[r])
                                 for r in range(runs)], repeats)
     lockstep = best_ms(lambda: lockstep_steps(gi, parent, width, w_hh, b_hn), repeats)
+    # the bound: every run's sequences moved to tokens of its own, one trie, one set of weights
+    shift = 1 + max(int(s.max()) for s in observations)
+    pooled = trie_of([s + run * shift for run, sequences in enumerate(batches) for s in sequences])
+    assert pooled.n_nodes == sum(t.n_nodes for t in tries)  # no node is shared across runs
+    gi_pooled = torch.randn(pooled.n_nodes, 3 * hidden, generator=generator)
+    bound = best_ms(lambda: _forward_steps(gi_pooled, w_hh[0], b_hn[0], pooled), repeats)
     padding = runs * sum(width) / sum(t.n_nodes for t in tries) - 1
-    return separate, lockstep, padding
+    return separate, lockstep, bound, padding
 
 
 def main() -> None:
@@ -153,12 +164,12 @@ def main() -> None:
     print(f"{args.task}: the GRU forward of one replay batch of {args.batch} per run, H = "
           f"{hidden}; best CPU ms of {args.repeats}")
     print(f"   {'runs':>4} {'one loop each':>14} {'lockstep':>10} {'per run':>9} {'ratio':>7}"
-          f" {'padding':>8}")
+          f" {'padding':>8} {'bound':>8} {'ratio':>7}")
     for runs in (int(r) for r in args.runs.split(",")):
-        separate, lockstep, padding = compare(runs, observations, args.batch, hidden, rng,
-                                              generator, args.repeats)
+        separate, lockstep, bound, padding = compare(runs, observations, args.batch, hidden,
+                                                     rng, generator, args.repeats)
         print(f"   {runs:4d} {separate:14.2f} {lockstep:10.2f} {lockstep / runs:9.2f} "
-              f"x{separate / lockstep:6.2f} {padding:7.0%}")
+              f"x{separate / lockstep:6.2f} {padding:7.0%} {bound:8.2f} x{separate / bound:6.2f}")
 
 if __name__ == "__main__":
     main()

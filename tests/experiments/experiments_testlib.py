@@ -1,11 +1,16 @@
-"""Helpers of the experiments tests: tiny sweeps, synthetic run folders."""
+"""Helpers of the experiments tests: tiny sweeps, synthetic run folders, the benchmarks."""
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
+import sys
 from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 from typing import Any
+
+import pytest
 
 from vias.agent.config import AgentConfig
 from vias.experiments.grid import AXES
@@ -13,6 +18,28 @@ from vias.train.config import RunConfig, ShapingConfig
 from vias.train.folder import RunFolder
 
 Tiny = Callable[..., RunConfig]  # the ``tiny`` fixture of tests/conftest.py
+BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+def load_benchmark(name: str, monkeypatch: pytest.MonkeyPatch | None = None) -> ModuleType:
+    """``benchmarks/<name>.py`` as a fresh module, as it runs as a script: with benchmarks/ on
+    sys.path while it loads (some import a script beside them) and in sys.modules (a dataclass
+    looks its module up there). With ``monkeypatch`` both last until the test ends (for a
+    script that imports its neighbours inside a function) and are undone then."""
+    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    if monkeypatch is not None:
+        monkeypatch.syspath_prepend(str(BENCHMARKS))
+        monkeypatch.setitem(sys.modules, name, module)
+        spec.loader.exec_module(module)
+        return module
+    sys.modules[name] = module
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+    return module
 
 
 def tiny_overrides(tiny_config: Tiny, **extra: Any) -> dict[str, Any]:

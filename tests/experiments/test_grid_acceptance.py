@@ -2,17 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
-BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "grid_acceptance.py"
+from experiments_testlib import load_benchmark
 
 
 def _checks():
-    spec = importlib.util.spec_from_file_location("grid_acceptance", BENCHMARK)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.checks
+    return load_benchmark("grid_acceptance").checks
 
 
 def test_a_mean_exactly_at_the_bar_in_counts_passes_though_the_csv_rounds_it():

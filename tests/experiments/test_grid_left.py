@@ -2,20 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
-
-BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "grid_left.py"
+from experiments_testlib import load_benchmark
 
 
 def _main():
-    spec = importlib.util.spec_from_file_location("grid_left", BENCHMARK)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.main
+    return load_benchmark("grid_left").main
 
 
 def _finish(root: Path, run: str, acting: float, td_updates: float) -> None:

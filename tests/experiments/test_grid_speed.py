@@ -3,21 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
-
-BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "grid_speed.py"
-
-
-def _load():
-    spec = importlib.util.spec_from_file_location("grid_speed", BENCHMARK)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclass looks its module up there
-    spec.loader.exec_module(module)
-    return module
+from experiments_testlib import load_benchmark
 
 
 def _args(**changes) -> argparse.Namespace:
@@ -44,7 +33,7 @@ def _fake_runs(module, monkeypatch, tmp_path, base_result: dict):
 
 
 def test_this_args_reach_this_codes_run_alone(monkeypatch, tmp_path, capsys):
-    module = _load()
+    module = load_benchmark("grid_speed")
     calls = _fake_runs(module, monkeypatch, tmp_path,
                        {"cpu_seconds": dict.fromkeys(module.PHASES, 2.0)})
     module.headline(_args(this_args="--vis-rounds 3 --no-vis-trust"), tmp_path)
@@ -59,7 +48,7 @@ def test_this_args_reach_this_codes_run_alone(monkeypatch, tmp_path, capsys):
 
 def test_a_baseline_without_a_phase_split_prints_this_codes_alone(monkeypatch, tmp_path,
                                                                   capsys):
-    module = _load()
+    module = load_benchmark("grid_speed")
     _fake_runs(module, monkeypatch, tmp_path, base_result={"steps": 3000})  # as 8fec61a writes
     module.headline(_args(), tmp_path)
     out = capsys.readouterr().out
@@ -81,7 +70,7 @@ def main(argv):
 def test_a_run_in_a_child_runs_the_code_of_src_given_as_a_relative_path(tmp_path, monkeypatch):
     # the child runs in its own folder: a relative src once fell back to the installed vias,
     # so a learning check's baseline ran this code
-    module = _load()
+    module = load_benchmark("grid_speed")
     package = tmp_path / "code" / "src" / "vias"
     package.mkdir(parents=True)
     (package / "__init__.py").write_text("")
@@ -93,8 +82,36 @@ def test_a_run_in_a_child_runs_the_code_of_src_given_as_a_relative_path(tmp_path
 
 
 def test_a_src_without_vias_is_refused_before_any_run(tmp_path):
-    module = _load()
+    module = load_benchmark("grid_speed")
     (tmp_path / "empty").mkdir()
     with pytest.raises(SystemExit, match="holds no vias package"):
         module.run_in_child(tmp_path / "empty", tmp_path / "run", [])
     assert not (tmp_path / "run").exists()
+
+
+def test_the_grid_split_puts_vis_before_step_0_and_the_rest_by_the_runs_phases(
+        monkeypatch, tmp_path, capsys):
+    module = load_benchmark("grid_speed")
+
+    def run_in_child(src, out, train_args):  # 10 s up to step 0, then 1 ms a step
+        phases = {**dict.fromkeys(module.PHASES, 0.0), "td_updates": 3.0, "acting": 0.5,
+                  "critic": 1.0, "vis_updates": 6.0, "vis_collection": 1.0}
+        # half of the critic's queries (and so of its time) before step 0, as VIS asks them
+        return module.RunCost(cpu=12.0, result={"cpu_seconds": phases},
+                              metrics=[{"step": "0", "cpu_seconds": "10", "critic_queries": "5"},
+                                       {"step": "2000", "cpu_seconds": "12",
+                                        "critic_queries": "10"}])
+
+    monkeypatch.setattr(module, "run_in_child", run_in_child)
+    module.grid(argparse.Namespace(task="prepare-food", grid_steps=2000), tmp_path)
+    out = capsys.readouterr().out
+    # per task and seed: 9 runs of 20 s after step 0, 10 s before it (7 of them VIS's)
+    # but the VIS shared once
+    rows = {line.split()[0]: line.split() for line in out.splitlines()[-10:]}
+    assert rows["vis_updates"][1:] == ["0.4", "CPU", "h", "18.5", "%"]  # 8 x 6 s of 260, x 30
+    assert rows["vis_collection"][1:] == ["0.1", "CPU", "h", "3.1", "%"]
+    assert rows["other"][3:] == ["0.2", "CPU", "h", "9.2", "%"]  # 80 - 48 - 8 s
+    assert rows["td_updates"][1:] == ["1.1", "CPU", "h", "51.9", "%"]  # 3/4 of 180 s
+    assert rows["acting"][1:] == ["0.2", "CPU", "h", "8.7", "%"]
+    assert rows["critic"][1:] == ["0.2", "CPU", "h", "8.7", "%"]  # its queries after step 0
+    assert rows["environment"][1:3] == ["0.0", "CPU"]

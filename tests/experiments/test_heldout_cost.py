@@ -2,22 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "heldout_cost.py"
-
-
-def _load():
-    spec = importlib.util.spec_from_file_location("heldout_cost", BENCHMARK)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from experiments_testlib import load_benchmark
 
 
 @dataclass
@@ -34,7 +25,7 @@ def flat(level: float, train_success: str = "0.1", episodes_between: int = 40) -
 
 
 def test_the_cost_of_generalising_is_the_held_out_auc_less_the_papers():
-    module = _load()
+    module = load_benchmark("heldout_cost")
     paper = {("setup-table", "tdqn", None): {0: flat(0.4), 1: flat(0.6), 2: flat(0.5)},
              ("setup-table", "tdqn-vias", "minilm"): {0: flat(0.8), 1: flat(0.9)}}
     heldout = {("setup-table", "tdqn", None): {0: flat(0.1), 1: flat(0.3)},
@@ -52,7 +43,7 @@ def test_the_cost_of_generalising_is_the_held_out_auc_less_the_papers():
 
 
 def test_a_seed_whose_training_never_saw_a_success_is_counted_as_not_reaching_the_goal():
-    module = _load()
+    module = load_benchmark("heldout_cost")
     paper = {("prepare-food", "tdqn", None): {0: flat(0.5), 1: flat(0.2, train_success="0")}}
     heldout = {("prepare-food", "tdqn", None): {0: flat(0.0, train_success="0"),
                                                 1: flat(0.0, train_success="0")}}
@@ -62,7 +53,7 @@ def test_a_seed_whose_training_never_saw_a_success_is_counted_as_not_reaching_th
 
 
 def test_a_seed_with_more_episodes_between_evaluations_than_a_window_is_unread(capsys):
-    module = _load()
+    module = load_benchmark("heldout_cost")
     unread = flat(0.0, train_success="0", episodes_between=150)  # episodes no window saw
     paper = {("setup-table", "tdqn", None): {0: flat(0.5), 1: unread}}
     heldout = {("setup-table", "tdqn", None): {0: flat(0.4), 1: flat(0.0, train_success="0")}}
@@ -74,7 +65,7 @@ def test_a_seed_with_more_episodes_between_evaluations_than_a_window_is_unread(c
 
 
 def test_a_seed_outside_the_asked_ones_is_left_out():
-    module = _load()
+    module = load_benchmark("heldout_cost")
     paper = {("turn-on-tv", "tdqn", None): {0: flat(0.2), 5: flat(0.9)}}
     heldout = {("turn-on-tv", "tdqn", None): {0: flat(0.1), 5: flat(0.0)}}
     (row,) = module.cost_rows(paper, heldout, seeds=[0])
@@ -82,7 +73,7 @@ def test_a_seed_outside_the_asked_ones_is_left_out():
 
 
 def test_the_gain_over_tdqn_is_paired_by_seed_under_each_protocol(capsys):
-    module = _load()
+    module = load_benchmark("heldout_cost")
     paper = {("prepare-food", "tdqn", None): {0: flat(0.1), 1: flat(0.3)},
              ("prepare-food", "tdqn-vias", "oracle:0.05"): {0: flat(0.9), 1: flat(1.0)}}
     heldout = {("prepare-food", "tdqn", None): {0: flat(0.0)},
@@ -98,7 +89,7 @@ def test_the_gain_over_tdqn_is_paired_by_seed_under_each_protocol(capsys):
 
 
 def test_a_folder_of_the_wrong_protocol_is_refused(tmp_path):
-    module = _load()
+    module = load_benchmark("heldout_cost")
     with pytest.raises(SystemExit, match="is not a folder of runs"):
         module.main([str(tmp_path / "missing"), str(tmp_path)])
     with pytest.raises(SystemExit, match="no finished 20000-step run"):
@@ -115,7 +106,7 @@ def _copy_run(source: Path, folder: Path, protocol: str) -> None:
 
 
 def test_the_two_grids_are_read_and_each_must_hold_its_own_protocol(tmp_path, capsys):
-    module = _load()
+    module = load_benchmark("heldout_cost")
     root = Path(__file__).resolve().parents[2]
     kept = root / "docs/results/paper/data/setup-table/tdqn/none/seed0"
     if not kept.is_dir():

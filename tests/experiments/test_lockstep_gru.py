@@ -2,26 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import torch
+from experiments_testlib import load_benchmark
 
 from vias.agent.gru import _forward_steps
 
-BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "lockstep_gru.py"
-
-
-def _load():
-    spec = importlib.util.spec_from_file_location("lockstep_gru", BENCHMARK)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 def test_runs_in_lockstep_give_each_runs_own_states():
-    module = _load()
+    module = load_benchmark("lockstep_gru")
     rng = np.random.default_rng(0)
     stem = rng.integers(1, 9, size=12)
     tries = []

@@ -2,18 +2,9 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
-BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "paper_tables.py"
-
-
-def _load():
-    spec = importlib.util.spec_from_file_location("paper_tables", BENCHMARK)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from experiments_testlib import load_benchmark
 
 
 def _group(method, critic, auc, final, to_09=None, seeds=(0, 1)):
@@ -29,7 +20,7 @@ def test_tables_and_the_rank_of_vias(tmp_path, capsys):
               _group("tdqn-vias", "oracle:0.05", 1.0, 1.0, to_09=0.0)]
     summary = tmp_path / "summary.json"
     summary.write_text(json.dumps({"sections": [{"groups": groups}]}))
-    assert _load().main([str(summary)]) == 0
+    assert load_benchmark("paper_tables").main([str(summary)]) == 0
     out = capsys.readouterr().out
     assert "| TDQN+VIAS, minilm | 2, 0.60, 0.95 ± 0.10, 12,000 |" in out
     assert "| TDQN, none" not in out and "| TDQN | 2, 0.40, 0.80 ± 0.10, never |" in out
@@ -43,5 +34,5 @@ def test_tables_and_the_rank_of_vias(tmp_path, capsys):
 def test_an_unfinished_method_is_named_not_ranked(tmp_path, capsys):
     summary = tmp_path / "summary.json"
     summary.write_text(json.dumps({"sections": [{"groups": [_group("tdqn", None, 0.4, 0.8)]}]}))
-    assert _load().main([str(summary)]) == 0
+    assert load_benchmark("paper_tables").main([str(summary)]) == 0
     assert "Setup Table: not every one of the five methods has finished" in capsys.readouterr().out

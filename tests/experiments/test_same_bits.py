@@ -2,26 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import torch
-
-BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
-
-
-def _load():
-    sys.path.insert(0, str(BENCHMARKS))  # it imports grid_speed, as a script beside it does
-    try:
-        spec = importlib.util.spec_from_file_location("same_bits", BENCHMARKS / "same_bits.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module
-    finally:
-        sys.path.remove(str(BENCHMARKS))
+from experiments_testlib import load_benchmark
 
 
 def _checkpoint(weight: torch.Tensor, **changes):
@@ -35,7 +20,7 @@ def _checkpoint(weight: torch.Tensor, **changes):
 
 
 def test_equal_checkpoints_differ_nowhere_but_in_clocks_and_folders():
-    module = _load()
+    module = load_benchmark("same_bits")
     a = _checkpoint(torch.arange(4.0))
     b = _checkpoint(torch.arange(4.0), cpu_seconds={"td_updates": 9.0}, critic_seconds=2.0,
                     rows=[{"step": 0, "loss": math.nan, "cpu_seconds": 2.0}],
@@ -44,7 +29,7 @@ def test_equal_checkpoints_differ_nowhere_but_in_clocks_and_folders():
 
 
 def test_the_first_difference_is_named_down_to_its_key():
-    module = _load()
+    module = load_benchmark("same_bits")
     a = _checkpoint(torch.arange(4.0))
     last_bit = torch.arange(4.0)
     last_bit[3] = torch.nextafter(last_bit[3], torch.tensor(9.0))

@@ -4,27 +4,17 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib.util
 import sys
-from pathlib import Path
 
 import pytest
-from experiments_testlib import fake_run
+from experiments_testlib import fake_run, load_benchmark
 
 from vias.train.config import RunConfig
-
-BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
 
 
 @pytest.fixture
 def module(monkeypatch):
-    monkeypatch.syspath_prepend(str(BENCHMARKS))  # it imports grid_speed and heldout_cost
-    spec = importlib.util.spec_from_file_location("update_budget",
-                                                  BENCHMARKS / "update_budget.py")
-    loaded = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, spec.name, loaded)  # its dataclass looks it up there
-    spec.loader.exec_module(loaded)
-    return loaded
+    return load_benchmark("update_budget", monkeypatch)
 
 
 def test_only_settings_that_change_a_methods_results_are_named(module):

@@ -2,22 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 import types
 from pathlib import Path
 
 import pytest
-
-BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "update_speed.py"
-
-
-def _load():
-    spec = importlib.util.spec_from_file_location("update_speed", BENCHMARK)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from experiments_testlib import load_benchmark
 
 
 def _child_printing(source: Path, rows: dict[str, float]):
@@ -28,7 +19,7 @@ def _child_printing(source: Path, rows: dict[str, float]):
 
 
 def test_a_child_that_imported_vias_from_elsewhere_is_refused(monkeypatch, tmp_path):
-    module = _load()
+    module = load_benchmark("update_speed")
     src = tmp_path / "base" / "src"
     monkeypatch.setattr(module.subprocess, "run",
                         _child_printing(tmp_path / "site" / "vias" / "__init__.py", {"a": 1.0}))
@@ -40,7 +31,7 @@ def test_a_child_that_imported_vias_from_elsewhere_is_refused(monkeypatch, tmp_p
 
 
 def test_rounds_keep_each_calls_fastest_figure_per_code(monkeypatch, tmp_path, capsys):
-    module = _load()
+    module = load_benchmark("update_speed")
     base = tmp_path / "base-src"
     monkeypatch.setitem(sys.modules, "grid_speed", types.SimpleNamespace(
         ROOT=tmp_path / "this", export_commit=lambda commit, into: base))

@@ -1,0 +1,40 @@
+"""benchmarks/lockstep_ceiling.py: R runs' copies of a batch share nothing but their kept ids."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from experiments_testlib import load_benchmark
+
+from vias.agent import Tokenizer
+from vias.agent.gru import PrefixTrie
+from vias.train.config import RunConfig
+
+
+def _trie(sequences):
+    lengths = torch.tensor([len(s) for s in sequences])
+    tokens = torch.zeros(len(sequences), int(lengths.max()), dtype=torch.long)
+    for row, sequence in enumerate(sequences):
+        tokens[row, : len(sequence)] = torch.as_tensor(np.array(sequence))
+    return PrefixTrie.from_tokens(tokens, lengths)
+
+
+def test_runs_copies_share_no_prefix_and_keep_the_part_markers():
+    module = load_benchmark("lockstep_ceiling")
+    config = RunConfig(task="prepare-food", method="tdqn", critic="none")
+    tokenizer = Tokenizer(config.make_env("train").vocabulary_words(),
+                          max_len=config.agent.max_tokens)
+    walk = module.random_walk(config, tokenizer, 60)
+    vocab, kept = tokenizer.vocab_size, module.kept_ids(tokenizer)
+    batch = walk.tokens[::3]
+    copies = [[module.run_tokens(t, run, vocab, kept) for t in batch] for run in range(3)]
+    assert all(np.array_equal(a, b) for a, b in zip(copies[0], batch, strict=True))
+    for run, copy in enumerate(copies):
+        assert all(int(t.max()) < (run + 1) * vocab for t in copy)
+        for moved, own in zip(copy, batch, strict=True):  # the goal GRU reads as much
+            assert np.array_equal(np.isin(moved, kept), np.isin(own, kept))
+            assert np.array_equal(moved[np.isin(own, kept)], own[np.isin(own, kept)])
+    # within a run the batch shares prefixes; across runs nothing: each node is one run's
+    own_nodes = _trie(batch).n_nodes
+    assert own_nodes < sum(len(t) for t in batch)
+    assert _trie([t for copy in copies for t in copy]).n_nodes == 3 * own_nodes
