@@ -63,9 +63,8 @@ def run_tokens(tokens: np.ndarray, run: int, vocab_size: int, kept: np.ndarray) 
 
 @dataclass
 class Walk:
-    """A random walk's steps: the observation's tokens, the transition, the admissible ids."""
+    """A random walk's transitions (the fields of ``Transition``) and its distinct states."""
 
-    tokens: list[np.ndarray]
     steps: list[dict]
     distinct: list[tuple[np.ndarray, np.ndarray]]  # D_init's observations and their actions
 
@@ -73,7 +72,7 @@ class Walk:
 def random_walk(config: RunConfig, tokenizer: Tokenizer, n_steps: int) -> Walk:
     env = config.make_env("train")
     rng = np.random.default_rng(0)
-    walk, seen = Walk([], [], []), set()
+    walk, seen = Walk([], []), set()
     observation, info = env.reset(seed=0)
     for _ in range(n_steps):
         admissible = info["admissible_ids"]
@@ -83,7 +82,6 @@ def random_walk(config: RunConfig, tokenizer: Tokenizer, n_steps: int) -> Walk:
             seen.add(observation)
             walk.distinct.append((tokens, admissible))
         following, reward, terminated, truncated, next_info = env.step(info["admissible"][choice])
-        walk.tokens.append(tokens)
         walk.steps.append(dict(obs=tokens, action=tuple(admissible[choice]), reward=reward,
                                next_obs=tokenizer.encode(following), terminated=terminated,
                                next_admissible=next_info["admissible_ids"],
@@ -119,8 +117,7 @@ class Pooled:
                                               "next_obs": moved(step["next_obs"])}))
             for tokens, admissible in walk.distinct[:1500]:
                 self.init.add(moved(tokens), admissible, rng.random(len(admissible)))
-            self.states.append([(moved(tokens), step["admissible"])
-                                for tokens, step in zip(walk.tokens, walk.steps, strict=True)])
+            self.states.append([(moved(step["obs"]), step["admissible"]) for step in walk.steps])
         for states in self.states:  # a run computes each observation's codes once
             for tokens, _ in states:
                 self.learner.online.mentions.observation_codes(tokens)

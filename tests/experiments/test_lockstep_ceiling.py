@@ -26,7 +26,7 @@ def test_runs_copies_share_no_prefix_and_keep_the_part_markers():
                           max_len=config.agent.max_tokens)
     walk = module.random_walk(config, tokenizer, 60)
     vocab, kept = tokenizer.vocab_size, module.kept_ids(tokenizer)
-    batch = walk.tokens[::3]
+    batch = [step["obs"] for step in walk.steps[::3]]
     copies = [[module.run_tokens(t, run, vocab, kept) for t in batch] for run in range(3)]
     assert all(np.array_equal(a, b) for a, b in zip(copies[0], batch, strict=True))
     for run, copy in enumerate(copies):
