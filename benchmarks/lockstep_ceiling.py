@@ -31,11 +31,15 @@ first row's with ``--runs`` starting at 1):
   acting      ``q_values`` of one state a run: one after the other, each run resumes from
               the prefix its state shares with its last (as a run acts); in one call, R
               states without that resume (``nn.GRU`` over the padded batch)
+  acting, tails  the same, in one call R states' tails alone (what follows the prefix each
+              shares with its run's state before): the cost of a lockstep that resumed
+              every run at once (its goal GRU would read less: the tail holds no goal)
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
 from dataclasses import dataclass
 from functools import partial
@@ -45,6 +49,7 @@ import torch
 
 from vias.agent import TDQNLearner, Tokenizer, Transition, make_replay
 from vias.agent.mentions import MARKERS, MentionIndex
+from vias.agent.prefix_states import _common_prefix
 from vias.agent.replay.init_buffer import InitBuffer
 from vias.train.config import RunConfig
 
@@ -118,6 +123,11 @@ class Pooled:
             for tokens, admissible in walk.distinct[:1500]:
                 self.init.add(moved(tokens), admissible, rng.random(len(admissible)))
             self.states.append([(moved(step["obs"]), step["admissible"]) for step in walk.steps])
+        # each state's tail after the prefix it shares with the state before (at least a token)
+        self.tails = [[states[0][0]] + [
+            now[min(_common_prefix(before, now), len(now) - 1):]
+            for (before, _), (now, _) in itertools.pairwise(states)]
+            for states in self.states]
         for states in self.states:  # a run computes each observation's codes once
             for tokens, _ in states:
                 self.learner.online.mentions.observation_codes(tokens)
@@ -137,10 +147,13 @@ class Pooled:
         self.learner.q_values([tokens], [admissible])
         self.position += 1
 
-    def act_together(self) -> None:
-        """One state of every run's walk in one call."""
-        picked = [states[self.position % len(states)] for states in self.states]
-        self.learner.q_values([t for t, _ in picked], [a for _, a in picked])
+    def act_together(self, tails: bool = False) -> None:
+        """One state of every run's walk in one call (``tails``: of each, only what follows
+        the prefix it shares with the run's state before)."""
+        at = self.position % len(self.states[0])
+        tokens = [(run_tails if tails else [t for t, _ in states])[at]
+                  for states, run_tails in zip(self.states, self.tails, strict=True)]
+        self.learner.q_values(tokens, [states[at][1] for states in self.states])
         self.position += 1
 
 
@@ -173,7 +186,7 @@ def main() -> None:
     print(f"{args.task}: CPU ms a run of one call, R runs one after the other against R in one "
           f"call (an upper bound of lockstep; TD batch {args.batch}, VIS batch {args.vis_batch};"
           f" the two in turn, the fastest of {args.rounds} rounds each)")
-    names = ("TD update", "VIS update", "acting")
+    names = ("TD update", "VIS update", "acting", "acting, tails")
     print(f"   {'runs':>4}  " + "  ".join(f"{name:>26}" for name in names))
     # one run's figure: its fastest over every round so far (beside a large pooled network's
     # calls its own run slower, their data pushing its own out of the CPU's caches)
@@ -201,7 +214,9 @@ def timed_calls(pooled: Pooled, args, lockstep: bool) -> dict[str, tuple]:
     """Each timed row's call and how many times ``--repeats`` it runs."""
     return {"TD update": (partial(pooled.td_update, args.batch), 1),
             "VIS update": (partial(pooled.vis_update, args.vis_batch), 1),
-            "acting": (pooled.act_together if lockstep else pooled.act_each, 5)}
+            "acting": (pooled.act_together if lockstep else pooled.act_each, 5),
+            "acting, tails": (partial(pooled.act_together, tails=True) if lockstep
+                              else pooled.act_each, 5)}
 
 
 if __name__ == "__main__":

@@ -38,3 +38,21 @@ def test_runs_copies_share_no_prefix_and_keep_the_part_markers():
     own_nodes = _trie(batch).n_nodes
     assert own_nodes < sum(len(t) for t in batch)
     assert _trie([t for copy in copies for t in copy]).n_nodes == 3 * own_nodes
+
+
+def test_each_tail_is_what_its_state_adds_to_the_prefix_it_shares_with_the_one_before():
+    module = load_benchmark("lockstep_ceiling")
+    config = RunConfig(task="prepare-food", method="tdqn", critic="none")
+    tokenizer = Tokenizer(config.make_env("train").vocabulary_words(),
+                          max_len=config.agent.max_tokens)
+    walk = module.random_walk(config, tokenizer, 40)
+    pooled = module.Pooled(config, tokenizer, walk, 2)
+    for states, tails in zip(pooled.states, pooled.tails, strict=True):
+        assert len(tails) == len(states) and np.array_equal(tails[0], states[0][0])
+        for (before, _), (now, _), tail in zip(states, states[1:], tails[1:], strict=False):
+            shared = len(now) - len(tail)
+            assert len(tail) >= 1 and np.array_equal(now[shared:], tail)
+            assert np.array_equal(now[:shared], before[:shared])  # resumed from a shared prefix
+            # and no longer a prefix could be shared (but the tail keeps its last token)
+            assert shared == len(now) - 1 or shared == len(before) or now[shared] != before[shared]
+    assert sum(len(t) for t in pooled.tails[0]) < sum(len(t) for t, _ in pooled.states[0])
