@@ -52,7 +52,7 @@ def trie_of(sequences: list[np.ndarray]) -> PrefixTrie:
     lengths = torch.tensor([len(s) for s in sequences])
     tokens = torch.zeros(len(sequences), int(lengths.max()), dtype=torch.long)
     for row, sequence in enumerate(sequences):
-        tokens[row, : len(sequence)] = torch.from_numpy(sequence)
+        tokens[row, : len(sequence)] = torch.tensor(sequence)
     return PrefixTrie.from_tokens(tokens, lengths)
 
 

@@ -3,27 +3,25 @@
 from __future__ import annotations
 
 import numpy as np
-import torch
+import pytest
 from experiments_testlib import load_benchmark
 
 from vias.agent import Tokenizer
-from vias.agent.gru import PrefixTrie
 from vias.train.config import RunConfig
 
 
-def _trie(sequences):
-    lengths = torch.tensor([len(s) for s in sequences])
-    tokens = torch.zeros(len(sequences), int(lengths.max()), dtype=torch.long)
-    for row, sequence in enumerate(sequences):
-        tokens[row, : len(sequence)] = torch.as_tensor(np.array(sequence))
-    return PrefixTrie.from_tokens(tokens, lengths)
-
-
-def test_runs_copies_share_no_prefix_and_keep_the_part_markers():
-    module = load_benchmark("lockstep_ceiling")
+@pytest.fixture
+def task():
+    """The benchmark, and Prepare Food's config and tokenizer."""
     config = RunConfig(task="prepare-food", method="tdqn", critic="none")
     tokenizer = Tokenizer(config.make_env("train").vocabulary_words(),
                           max_len=config.agent.max_tokens)
+    return load_benchmark("lockstep_ceiling"), config, tokenizer
+
+
+def test_runs_copies_share_no_prefix_and_keep_the_part_markers(task):
+    module, config, tokenizer = task
+    trie_of = load_benchmark("lockstep_gru").trie_of
     walk = module.random_walk(config, tokenizer, 60)
     vocab, kept = tokenizer.vocab_size, module.kept_ids(tokenizer)
     batch = [step["obs"] for step in walk.steps[::3]]
@@ -35,16 +33,13 @@ def test_runs_copies_share_no_prefix_and_keep_the_part_markers():
             assert np.array_equal(np.isin(moved, kept), np.isin(own, kept))
             assert np.array_equal(moved[np.isin(own, kept)], own[np.isin(own, kept)])
     # within a run the batch shares prefixes; across runs nothing: each node is one run's
-    own_nodes = _trie(batch).n_nodes
+    own_nodes = trie_of(batch).n_nodes
     assert own_nodes < sum(len(t) for t in batch)
-    assert _trie([t for copy in copies for t in copy]).n_nodes == 3 * own_nodes
+    assert trie_of([t for copy in copies for t in copy]).n_nodes == 3 * own_nodes
 
 
-def test_each_tail_is_what_its_state_adds_to_the_prefix_it_shares_with_the_one_before():
-    module = load_benchmark("lockstep_ceiling")
-    config = RunConfig(task="prepare-food", method="tdqn", critic="none")
-    tokenizer = Tokenizer(config.make_env("train").vocabulary_words(),
-                          max_len=config.agent.max_tokens)
+def test_each_tail_is_what_its_state_adds_to_the_prefix_it_shares_with_the_one_before(task):
+    module, config, tokenizer = task
     walk = module.random_walk(config, tokenizer, 40)
     pooled = module.Pooled(config, tokenizer, walk, 2)
     for states, tails in zip(pooled.states, pooled.tails, strict=True):
