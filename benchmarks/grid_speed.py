@@ -199,33 +199,31 @@ def fixed_and_per_step(run: RunCost) -> tuple[float, float]:
 def grid(args, root: Path) -> None:
     print(f"2. the 10-seed paper grid, extrapolated from one {args.grid_steps}-step run of "
           f"each kind on {args.task}:")
-    measured: dict[tuple[str, str], tuple[float, float]] = {}
-    phases_of: dict[tuple[str, str], dict[str, float]] = {}
+    run_of: dict[tuple[str, str], RunCost] = {}
     total = 0.0
     grid_phases = dict.fromkeys((*VIS_PHASES, "other before 0", *STEP_PHASES), 0.0)
     for method, critic, shared_vis in GRID:
         key = (method, critic)
-        if key not in measured:
+        if key not in run_of:
             if method == "tdqn-vias" and critic == "oracle:0.1" and \
-                    ("tdqn-vias", "oracle:0.05") in measured:
-                measured[key] = measured[("tdqn-vias", "oracle:0.05")]  # the same work
-                phases_of[key] = phases_of[("tdqn-vias", "oracle:0.05")]
+                    ("tdqn-vias", "oracle:0.05") in run_of:
+                run_of[key] = run_of[("tdqn-vias", "oracle:0.05")]  # the same work
             else:
                 train_args = ["--task", args.task, "--method", method, "--critic",
                               critic if critic != "none" else "minilm",
                               "--steps", str(args.grid_steps), "--seed", "0"]
-                run = run_in_child(ROOT / "src", root / f"grid-{method}-{critic}", train_args)
-                measured[key] = fixed_and_per_step(run)
-                phases_of[key] = phases_after_vis(run)
-        fixed, per_step = measured[key]
-        vis = measured[("tdqn-vis", "minilm")][0] if shared_vis else 0.0
+                run_of[key] = run_in_child(ROOT / "src", root / f"grid-{method}-{critic}",
+                                           train_args)
+        fixed, per_step = fixed_and_per_step(run_of[key])
+        vis = fixed_and_per_step(run_of[("tdqn-vis", "minilm")])[0] if shared_vis else 0.0
         cost = fixed - vis + GRID_STEPS * per_step
         total += cost
-        own_vis = {} if shared_vis else {phase: phases_of[key][phase] for phase in VIS_PHASES}
+        phases = phases_after_vis(run_of[key])
+        own_vis = {} if shared_vis else {phase: phases[phase] for phase in VIS_PHASES}
         for phase, seconds in own_vis.items():
             grid_phases[phase] += seconds
         grid_phases["other before 0"] += fixed - vis - sum(own_vis.values())
-        for phase, share in step_shares(phases_of[key]).items():
+        for phase, share in step_shares(phases).items():
             grid_phases[phase] += GRID_STEPS * per_step * share
         print(f"   {method:<10} {critic:<12} fixed {fixed - vis:6.1f} s  per step "
               f"{1000 * per_step:5.2f} ms  -> {format_duration(cost)} a 20,000-step run",

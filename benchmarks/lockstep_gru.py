@@ -22,11 +22,11 @@ Not a feature: nothing in vias steps runs in lockstep yet.
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 import torch
 
+from gru_floor import best_ms  # a script beside this one
 from vias.agent import Tokenizer
 from vias.agent.gru import PrefixTrie, _forward_steps
 from vias.train.config import RunConfig
@@ -109,17 +109,6 @@ def lockstep_forward(gis: list[torch.Tensor], w_hh: torch.Tensor, b_hn: torch.Te
     return [out[r, torch.cat([torch.arange(starts[t], starts[t] + size)
                               for t, size in enumerate(trie.sizes)])]
             for r, trie in enumerate(tries)]
-
-
-def best_ms(call, repeats: int) -> float:
-    for _ in range(3):
-        call()
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.process_time()
-        call()
-        best = min(best, time.process_time() - start)
-    return 1000 * best
 
 
 def compare(runs: int, observations, batch: int, hidden: int, rng, generator,
