@@ -1,0 +1,114 @@
+"""Why does TDQN+VIAS trail its own half TDQN+VAS with a language-model critic? An ablation.
+
+    python benchmarks/vias_ablation.py --out runs/vias-ablation [--seeds 0-2] [--tasks all]
+        [--arms all] [--steps 20000] [--workers 1] [--report-only DIR ...]
+
+Every arm is one change from today's defaults of TDQN+VIAS with minilm (or a reference
+method beside it), run on every task and seed under the paper protocol with the grid's
+evaluation (every 1,000 steps, 30 test episodes), each arm a ``vias sweep`` of its own under
+``OUT/ARM/``. Seeds run in order (every arm's seed 0 before any seed 1), so a stopped
+ablation has whole seeds; a rerun skips the finished runs and resumes the others. The table
+gives per arm and task the mean normalised AUC over the finished seeds (the final success in
+brackets) and how many seeds it holds. ``--report-only`` prints the table of run folders
+already made (a light copy, ``vias report --keep-data``) and trains nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from vias.experiments.analysis import load_runs, normalised_auc
+from vias.experiments.grid import parse_seeds
+from vias.home.tasks import TASKS
+
+# The level control: minilm's mean answer over the tasks' test states is 0.24-0.27
+# (`python benchmarks/critic_levels.py`), so constant:0.25 answers at minilm's level and
+# ranks nothing.
+LEVEL = "constant:0.25"
+
+# arm -> (method, critic, overrides): each VIAS arm differs from `vias` in one setting.
+ARMS: dict[str, tuple[str, str, tuple[str, ...]]] = {
+    "tdqn": ("tdqn", "minilm", ()),  # the critic is not read
+    "vis": ("tdqn-vis", "minilm", ()),
+    "vas": ("tdqn-vas", "minilm", ()),
+    "vias": ("tdqn-vias", "minilm", ()),
+    "trust-whole": ("tdqn-vias", "minilm", ("critic_trust=constant",)),
+    "trust-init-only": ("tdqn-vias", "minilm", ("critic_trust=consistency-init",)),
+    "trust-per-state": ("tdqn-vias", "minilm", ("critic_trust=constant", "critic_decay=visits")),
+    "vis-shrink-none": ("tdqn-vias", "minilm", ("vis_trust=false",)),
+    "vis-shrink-critic": ("tdqn-vias", "minilm", ("vis_prior=critic",)),
+    "vas-taken": ("tdqn-vias", "minilm", ("vas_actions=taken",)),
+    "vias-level": ("tdqn-vias", LEVEL, ()),
+    "vas-level": ("tdqn-vas", LEVEL, ()),
+}
+EVALUATION = ("eval_every=1000", "eval_episodes=30", "protocol=paper")
+
+
+def sweep_command(arm: str, seed: int, tasks: str, steps: int, out: Path,
+                  workers: int) -> list[str]:
+    method, critic, overrides = ARMS[arm]
+    command = [sys.executable, "-m", "vias", "sweep", "--tasks", tasks, "--methods", method,
+               "--critics", critic, "--seeds", str(seed), "--steps", str(steps),
+               "--out", str(out), "--name", arm, "--workers", str(workers), "--quiet"]
+    for setting in (*EVALUATION, *overrides):
+        command += ["--set", setting]
+    return command
+
+
+def table(roots: list[Path], arms: list[str]) -> list[str]:
+    """Markdown rows: per arm and task, mean AUC (mean final) over finished seeds [n]."""
+    lines = ["| arm | change | " + " | ".join(TASKS) + " |",
+             "|---|---|" + "---|" * len(TASKS)]
+    for arm in arms:
+        runs = [run for root in roots if (root / arm).is_dir()
+                for run in load_runs(root / arm) if run.finished]
+        cells = []
+        for task in TASKS:
+            mine = [run for run in runs if run.config.task == task]
+            if not mine:
+                cells.append("")
+                continue
+            aucs = [normalised_auc(run.steps, run.success) for run in mine]
+            finals = [float(run.success[-1]) for run in mine]
+            cells.append(f"{np.mean(aucs):.2f} ({np.mean(finals):.2f}) [{len(mine)}]")
+        method, critic, overrides = ARMS[arm]
+        change = ", ".join(overrides) or "(defaults)"
+        lines.append(f"| {arm} | {method} {critic}, {change} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="runs/vias-ablation")
+    parser.add_argument("--seeds", default="0-2")
+    parser.add_argument("--tasks", default="all")
+    parser.add_argument("--arms", default="all", help="'all' or a comma list of " +
+                        ", ".join(ARMS))
+    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--report-only", nargs="*", metavar="DIR",
+                        help="print the table of these folders (default: --out), train nothing")
+    args = parser.parse_args()
+    arms = list(ARMS) if args.arms == "all" else [a.strip() for a in args.arms.split(",")]
+    unknown = [arm for arm in arms if arm not in ARMS]
+    if unknown:
+        parser.error(f"unknown arm(s) {unknown}; known: {', '.join(ARMS)}")
+    out = Path(args.out)
+    if args.report_only is not None:
+        print("\n".join(table([Path(d) for d in args.report_only] or [out], arms)))
+        return
+    for seed in parse_seeds(args.seeds):
+        for arm in arms:
+            print(f"[seed {seed}] {arm}", flush=True)
+            subprocess.run(sweep_command(arm, seed, args.tasks, args.steps, out, args.workers),
+                           check=False)
+            print("\n".join(table([out], arms)), flush=True)
+
+
+if __name__ == "__main__":
+    main()
