@@ -31,12 +31,17 @@ from vias.home.tasks import TASKS
 # ranks nothing.
 LEVEL = "constant:0.25"
 
-# arm -> (method, critic, overrides): each VIAS arm differs from `vias` in one setting.
+# arm -> (method, critic, overrides): each VIAS arm differs from `vias` in one setting, but
+# for two pairs: the trust switched off whole (the paper's VIAS) and the two settings that
+# each lifted VIAS with minilm alone, together.
 ARMS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "tdqn": ("tdqn", "minilm", ()),  # the critic is not read
-    "vis": ("tdqn-vis", "minilm", ()),
-    "vas": ("tdqn-vas", "minilm", ()),
     "vias": ("tdqn-vias", "minilm", ()),
+    "vas": ("tdqn-vas", "minilm", ()),
+    "trust-off": ("tdqn-vias", "minilm", ("critic_trust=constant", "vis_trust=false")),
+    "init-only-critic-prior": ("tdqn-vias", "minilm", ("critic_trust=consistency-init",
+                                                        "vis_prior=critic")),
+    "vis": ("tdqn-vis", "minilm", ()),
     "trust-whole": ("tdqn-vias", "minilm", ("critic_trust=constant",)),
     "trust-init-only": ("tdqn-vias", "minilm", ("critic_trust=consistency-init",)),
     "trust-per-state": ("tdqn-vias", "minilm", ("critic_trust=constant", "critic_decay=visits")),
