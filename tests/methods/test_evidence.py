@@ -94,3 +94,49 @@ def test_unit_weights_are_the_constant_critic_and_zero_weights_leave_td_alone():
     assert zeros["vas_loss"] == 0.0 and zeros["init_loss"] == 0.0
     assert zeros["loss"] == pytest.approx(zeros["td_loss"])  # importance weights are 1 here
     assert plain["vas_loss"] > 0 and plain["init_loss"] > 0
+
+
+# -- the critic's agreement with the returns -----------------------------------------------
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.sampled_from([0.0, 0.0, 1.0]), min_size=1, max_size=12),
+       st.floats(0.0, 1.0))
+def test_discounted_returns_are_the_naive_sums(rewards, gamma):
+    naive = [sum(gamma ** k * r for k, r in enumerate(rewards[t:])) for t in range(len(rewards))]
+    np.testing.assert_allclose(evidence.discounted_returns(rewards, gamma), naive, atol=1e-12)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from([0.1, 0.2, 0.5, 0.9]),
+                          st.sampled_from([0.0, 0.0, 0.81, 0.9, 1.0])), min_size=3, max_size=40))
+def test_rank_correlation_is_spearmans_rho_with_ties(pairs):
+    from scipy.stats import spearmanr
+
+    x, y = zip(*pairs, strict=True)
+    got = evidence.rank_correlation(x, y)
+    if len(set(x)) == 1 or len(set(y)) == 1:
+        assert np.isnan(got)
+    else:
+        assert got == pytest.approx(spearmanr(x, y).statistic, abs=1e-9)
+
+
+def test_the_agreement_weight_turns_down_only_a_ranking_against_the_returns():
+    weight = evidence.agreement_weight
+    assert weight(0.6, 0.2) == weight(0.0, 0.2) == weight(float("nan"), 0.2) == 1.0
+    assert weight(-0.05, 0.2) == pytest.approx(0.75)
+    assert weight(-0.2, 0.2) == weight(-0.9, 0.2) == 0.0
+
+
+def test_pairs_enter_when_their_episode_ends_and_survive_a_checkpoint():
+    agreement = evidence.ReturnAgreement(gamma=0.5)
+    agreement.add_step(0.2, 0.0, False)
+    agreement.add_step(float("nan"), 0.0, False)  # not asked: no pair
+    assert len(agreement) == 0  # its return is not known yet
+    agreement.add_step(0.9, 1.0, True)
+    assert agreement.values == [0.2, 0.9] and agreement.returns == [0.25, 1.0]
+    agreement.add_step(0.4, 0.0, False)
+    restored = evidence.ReturnAgreement(gamma=0.5)
+    restored.load_state_dict(agreement.state_dict())
+    for table in (agreement, restored):
+        table.add_step(0.1, 0.0, True)  # a failed episode: returns 0
+        assert table.values == [0.2, 0.9, 0.4, 0.1] and table.returns == [0.25, 1.0, 0.0, 0.0]
+        assert table.correlation() > 0.5

@@ -486,3 +486,45 @@ def test_vis_stop_with_a_minimum_improvement_ends_a_slow_plateau():
                                      min_improvement=0.02))
     # 0.5% a check: the best moves every 5th check (2.5% >= 2%), i.e. every 25 updates > 20
     assert lenient["vis_updates_run"] == 20 and learner.updates == 20
+
+
+class _AntiOracle(OracleCritic):
+    """The planner's values turned upside down: a critic whose ranking harms."""
+
+    def score(self, queries):
+        return [1.0 - values for values in super().score(queries)]
+
+
+def test_the_agreement_trust_keeps_a_critic_that_helps_and_turns_down_one_that_harms(
+        tmp_path, tiny):
+    from vias.train.folder import RunFolder
+    from vias.train.loop import Trainer
+
+    weights, agreements = {}, {}
+    for name, critic in (("oracle", OracleCritic()), ("anti", _AntiOracle())):
+        config = tiny(method="tdqn-vias", critic="oracle", steps=240, eval_every=80)
+        config.agent.critic_trust = "agreement"
+        config.shaping.vis_trust_measure = "agreement"
+        # a random collector long enough to succeed now and then, whatever the critic says
+        config.shaping.vis_epsilon, config.shaping.vis_observations = 1.0, 200
+        trainer = Trainer(config, tmp_path / name, quiet=True, critic=critic)
+        trainer.run()
+        rows = RunFolder(tmp_path / name).read_metrics()
+        weights[name] = [float(row["critic_weight"]) for row in rows]
+        agreements[name] = trainer.vis_summary["critic_agreement"]
+        # VIS's shrink used the same weight as the training terms at step 0
+        assert trainer.vis_summary["vis_value_trust"] == pytest.approx(weights[name][0])
+        assert len(trainer.agreement) > trainer.vis_summary["critic_agreement_pairs"]
+    assert agreements["oracle"] > 0.2 > -0.2 > agreements["anti"]
+    assert set(weights["oracle"]) == {1.0}
+    assert max(weights["anti"]) < 0.5
+
+
+def test_agreement_is_off_the_default_and_reported_beside_the_weight(tmp_path, tiny):
+    from vias.train.folder import RunFolder
+    from vias.train.loop import train
+
+    train(tiny(method="tdqn-vias", critic="oracle:0.3", steps=80), tmp_path / "run", quiet=True)
+    rows = RunFolder(tmp_path / "run").read_metrics()
+    assert all(row["critic_agreement"] == "" for row in rows)  # measured only when it weighs
+    assert 0 < float(rows[-1]["critic_weight"]) < 0.5  # the default trust: the residual's

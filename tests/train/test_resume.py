@@ -30,26 +30,30 @@ def test_other_seed_other_metrics(tmp_path, tiny):
     assert comparable(tmp_path / "a") != comparable(tmp_path / "b")
 
 
-@pytest.mark.parametrize(("critic_decay", "greedy_every", "n_step"),
-                         [("constant", 0, 1), ("visits", 0, 1), ("visits", 3, 1),
-                          ("constant", 0, 3)])
+@pytest.mark.parametrize(("critic_decay", "greedy_every", "n_step", "trust"),
+                         [("constant", 0, 1, "consistency"), ("visits", 0, 1, "consistency"),
+                          ("visits", 3, 1, "consistency"), ("constant", 0, 3, "consistency"),
+                          ("constant", 0, 1, "agreement")])
 def test_resume_after_sigkill_gives_the_same_metrics(tmp_path, tiny, critic_decay,
-                                                     greedy_every, n_step):
+                                                     greedy_every, n_step, trust):
     # "visits": the agent's own counts n(o, a), which weigh the critic, are in the checkpoint;
     # greedy episodes: a run killed inside one goes on acting greedily; n_step: the steps
-    # not yet folded into an N-step transition are in the checkpoint
+    # not yet folded into an N-step transition are in the checkpoint; "agreement": the
+    # (f, return) pairs so far and the open episode's steps are in the checkpoint
     config = tiny(
         method="tdqn-vias", critic="oracle:0.1", steps=400, checkpoint_every=60, eval_every=100
     )
     config.agent.critic_decay = critic_decay
     config.agent.greedy_episode_every = greedy_every
     config.agent.n_step = n_step
+    config.agent.critic_trust = trust
     reference = tmp_path / "reference"
     train(config, reference, quiet=True)
 
     out = tmp_path / "killed"
     command = [*train_command(out, config), "--critic-decay", critic_decay,
-               "--greedy-episode-every", str(greedy_every), "--n-step", str(n_step)]
+               "--greedy-episode-every", str(greedy_every), "--n-step", str(n_step),
+               "--critic-trust", trust]
     kill_mid_training(command, out)
 
     resumed = subprocess.run(command, env=RESUME_ENV, capture_output=True, text=True)

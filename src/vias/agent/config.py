@@ -14,7 +14,7 @@ POLICIES = ("softmax", "epsilon_greedy", "greedy")
 BETA_SCHEDULES = ("constant", "adaptive")
 CRITIC_FITS = ("action", "heads")
 VAS_ACTIONS = ("taken", "admissible")
-TRUST_KINDS = ("consistency", "constant", "consistency-init")
+TRUST_KINDS = ("consistency", "constant", "consistency-init", "agreement")
 CRITIC_DECAYS = ("constant", "visits", "schedule")
 HEAD_KINDS = ("conditioned", "independent")
 
@@ -108,8 +108,17 @@ class AgentConfig:
         "\"consistency\": the critic's terms in training (lambda, init_weight) x "
         "exp(-(e / trust_tolerance)^2), e its own Bellman residual over VIS's "
         "collection (values that are not returns fade); \"consistency-init\": only "
-        "init_weight fades so, VAS's lambda stays whole; \"constant\": as given",
+        "init_weight fades so, VAS's lambda stays whole; \"agreement\": x the critic's "
+        "agreement with the returns the agent observes (agreement_tolerance), measured on "
+        "VIS's collection and again at every evaluation; \"constant\": as given",
         "consistency",
+    )
+    agreement_tolerance: float = _help(
+        "agreement: the critic's weight is 1 while the rank correlation of its answers with "
+        "the observed returns is >= 0 (a ranking that helps or is neutral), and falls "
+        "linearly to 0 as it falls to -agreement_tolerance (a ranking that goes against "
+        "the returns), > 0",
+        0.2,
     )
     trust_tolerance: float = _help(
         "residual at which the critic's terms (and, with vis_trust, VIS's targets) fall to "
@@ -211,6 +220,7 @@ class AgentConfig:
         _min(c, "init_weight", 0.0)
         _choice(c, "critic_trust", TRUST_KINDS)
         _pos(c, "trust_tolerance")
+        _pos(c, "agreement_tolerance")
         _choice(c, "critic_decay", CRITIC_DECAYS)
         _pos(c, "prior_visits")
         _int_min(c, "critic_half_life", 1)

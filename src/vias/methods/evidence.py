@@ -1,5 +1,8 @@
 """How much the critic's values still weigh where the agent has its own evidence.
 
+Two kinds of evidence: the agent's visits of each pair (below) and the agreement of the
+critic's ranking with the returns the agent observes (``ReturnAgreement``, at the end).
+
 The critic's answer about (o, a) counts as ``n0`` visits of (o, a) (a pseudo-count prior);
 once the agent has taken a in o itself n(o, a) times, the critic's terms on that pair (VAS,
 and Eq. 3 on D_init during training) weigh
@@ -15,6 +18,8 @@ only biases exploration once the data is there).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -79,3 +84,87 @@ def init_critic_weights(counts: VisitCounts, init, prior_visits: float) -> torch
     """The weight of Eq. 3 on each D_init pair of a sample [M]."""
     keys = _keys(init.obs_tokens, init.obs_lengths)
     return prior_weights(counts.visits(keys, init.obs_index, init.actions), prior_visits)
+
+
+# -- the critic's agreement with the returns the agent observes ------------------------------
+def discounted_returns(rewards: Sequence[float], gamma: float) -> np.ndarray:
+    """G_t = r_t + gamma G_(t+1) along one episode (0 after its last step)."""
+    returns = np.zeros(len(rewards))
+    following = 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        following = rewards[t] + gamma * following
+        returns[t] = following
+    return returns
+
+
+def _ranks(values: np.ndarray) -> np.ndarray:
+    """Ranks 0..n-1, ties given their mean rank (as Spearman's rho needs)."""
+    order = np.argsort(values, kind="stable")
+    ranks = np.empty(len(values))
+    ranks[order] = np.arange(len(values), dtype=float)
+    sorted_values = values[order]
+    starts = np.flatnonzero(np.r_[True, sorted_values[1:] != sorted_values[:-1]])
+    ends = np.r_[starts[1:], len(values)]
+    for start, end in zip(starts, ends, strict=True):
+        if end - start > 1:
+            ranks[order[start:end]] = (start + end - 1) / 2.0
+    return ranks
+
+
+def rank_correlation(x: Sequence[float], y: Sequence[float]) -> float:
+    """Spearman's rho of paired samples; NaN when either side is constant or < 3 pairs."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return float("nan")
+    rx, ry = _ranks(x), _ranks(y)
+    rx, ry = rx - rx.mean(), ry - ry.mean()
+    return float(rx @ ry / np.sqrt((rx @ rx) * (ry @ ry)))
+
+
+def agreement_weight(rho: float, tolerance: float) -> float:
+    """The critic's weight from its rank agreement with the returns: 1 while rho >= 0 (its
+    ranking helps, or says nothing that the returns contradict: its level still shapes
+    the values), falling linearly to 0 at rho = -tolerance; 1 without evidence (NaN)."""
+    if not math.isfinite(rho):
+        return 1.0
+    return float(min(1.0, max(0.0, 1.0 + rho / tolerance)))
+
+
+class ReturnAgreement:
+    """Pairs (f(o, a), G) of the steps whose taken action the critic valued, G the discounted
+    return that followed in the agent's own episode: whether the critic's ranking of what
+    the agent did agrees with what it got. Steps enter when their episode ends."""
+
+    def __init__(self, gamma: float) -> None:
+        self.gamma = gamma
+        self.values: list[float] = []
+        self.returns: list[float] = []
+        self.episode: list[tuple[float, float]] = []  # (f or NaN, reward) of the open episode
+
+    def add_step(self, f: float, reward: float, episode_over: bool) -> None:
+        self.episode.append((f, reward))
+        if episode_over:
+            values = np.array([value for value, _ in self.episode])
+            returns = discounted_returns([reward for _, reward in self.episode], self.gamma)
+            known = np.isfinite(values)
+            self.values += values[known].tolist()
+            self.returns += returns[known].tolist()
+            self.episode = []
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    def correlation(self) -> float:
+        return rank_correlation(self.values, self.returns)
+
+    def weight(self, tolerance: float) -> float:
+        return agreement_weight(self.correlation(), tolerance)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"values": list(self.values), "returns": list(self.returns),
+                "episode": list(self.episode)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.values = list(state["values"])
+        self.returns = list(state["returns"])
+        self.episode = [tuple(pair) for pair in state["episode"]]

@@ -8,9 +8,11 @@
 2. Ask the critic for every admissible action of each observation: D_init = {(o, a, f)}.
 3. Minimise (f - Q(o, a))^2 (Eq. 3), then sync the target network. D_init stays with the
    run: the learner may keep Eq. 3 in its loss during training (``AgentConfig.init_weight``).
-4. With ``vis_trust``, shrink what was fitted towards the fresh network's mean value by the
-   fit's trust: ``consistency_trust`` of the fitted values' own Bellman residual
-   (``critic_consistency`` of ``fitted_values``), keeping each state's ranking.
+4. With ``vis_trust``, shrink what was fitted towards a prior value (the fresh network's
+   mean, or the critic's) by the fit's trust, keeping each state's ranking: by default
+   ``consistency_trust`` of the fitted values' own Bellman residual (``critic_consistency``
+   of ``fitted_values``); with ``vis_trust_measure = "agreement"`` the critic's rank
+   agreement with the returns of the collection (``collection_agreement``).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import numpy as np
 from vias.agent.replay.init_buffer import InitBuffer
 from vias.critics.base import CriticQuery
 from vias.games.contract import TextEnv
+from vias.methods.evidence import ReturnAgreement
 
 
 class DemonstrationError(ValueError):
@@ -42,6 +45,7 @@ class Step:
     terminated: bool
     next_observation: str
     n_actions: int = -1  # admissible actions of the observation when the step was taken
+    episode_over: bool = False  # terminated or truncated: the next step begins an episode
 
 
 @dataclass
@@ -114,7 +118,7 @@ def collect(
         observation, reward, terminated, truncated, info = env.step(info["admissible"][action])
         if steps is not None:
             steps.append(Step(before, action, reward, terminated, observation,
-                              len(before_actions)))
+                              len(before_actions), terminated or truncated))
         if terminated or truncated:
             observation, info = env.reset()
     if critic is None:
@@ -142,7 +146,7 @@ def collect_demos(env: TextEnv, path: str | Path, count: int,
                 f'{path}:{number}: expected {{"instance_seed": N, "actions": [...]}}'
             ) from None
         observation, info = env.reset(options={"instance_seed": seed})
-        for action in actions:
+        for position, action in enumerate(actions, start=1):
             if observation not in samples:
                 samples[observation] = Sample(critic_query(env, observation), env.admissible_ids)
             if action not in info["admissible"]:
@@ -150,9 +154,11 @@ def collect_demos(env: TextEnv, path: str | Path, count: int,
             before, index = observation, info["admissible"].index(action)
             n_actions = len(info["admissible"])
             observation, reward, terminated, truncated, info = env.step(action)
+            over = terminated or truncated or position == len(actions)
             if steps is not None:
-                steps.append(Step(before, index, reward, terminated, observation, n_actions))
-            if terminated or truncated:
+                steps.append(Step(before, index, reward, terminated, observation, n_actions,
+                                  over))
+            if over:
                 break
         if len(samples) >= count:
             break
@@ -185,6 +191,19 @@ def critic_consistency(steps: Sequence[Step], values: Mapping[str, np.ndarray],
             bootstrap = float(np.nanmax(following))
         residuals.append(abs(float(f[step.action]) - (step.reward + gamma * bootstrap)))
     return float(np.mean(residuals)) if residuals else float("nan")
+
+
+def collection_agreement(steps: Sequence[Step], values: Mapping[str, np.ndarray],
+                         gamma: float) -> ReturnAgreement:
+    """The critic's agreement with the returns of the collecting agent's own episodes: each
+    step's f of the action taken beside the discounted return that followed it."""
+    agreement = ReturnAgreement(gamma)
+    for step in steps:
+        f = values.get(step.observation)
+        known = f is not None and len(f) == step.n_actions
+        agreement.add_step(float(f[step.action]) if known else math.nan, step.reward,
+                           step.episode_over)
+    return agreement
 
 
 def consistency_trust(residual: float, tolerance: float) -> float:

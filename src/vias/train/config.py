@@ -38,6 +38,7 @@ def _help(text: str, **kwargs) -> Any:
 # A field that a saved config lacks was written by code from before the field: it means what
 # that code did, not today's default (a run of that code must not pass for one of today's).
 VIS_PRIORS = ("network", "critic")
+VIS_TRUST_MEASURES = ("fit-consistency", "agreement")
 SHAPING_BEFORE_IT_EXISTED = {"vis_trust": False, "vis_averaging": 0.0, "vis_collect_patience": None}
 
 
@@ -102,6 +103,14 @@ class ShapingConfig:
         "the level of the answers stays)",
         default="network",
     )
+    vis_trust_measure: str = _help(
+        "VIS, with vis_trust: what the shrink's trust is measured by, \"fit-consistency\" "
+        "(the fitted values' own Bellman residual, above) or \"agreement\" (the rank "
+        "correlation of the critic's answers with the returns of VIS's own collection, as "
+        "critic_trust = agreement weighs it: a ranking that does not go against the returns "
+        "is kept whole)",
+        default="fit-consistency",
+    )
     vis_averaging: float = _help(
         "VIS: tau of a Polyak average of the weights over all of VIS's updates (the plain "
         "mean of the first 1 / tau), which VIS ends with (the greedy policy at step 0 and "
@@ -157,6 +166,9 @@ class ShapingConfig:
         if not 0.0 <= self.vis_min_improvement < 1.0:
             raise ValueError("vis_min_improvement must be in [0, 1), got "
                              f"{self.vis_min_improvement}")
+        if self.vis_trust_measure not in VIS_TRUST_MEASURES:
+            raise ValueError("vis_trust_measure must be one of "
+                             f"{', '.join(VIS_TRUST_MEASURES)}, got {self.vis_trust_measure!r}")
         if self.vis_prior not in VIS_PRIORS:
             raise ValueError(f"vis_prior must be one of {', '.join(VIS_PRIORS)}, "
                              f"got {self.vis_prior!r}")

@@ -52,6 +52,8 @@ METRIC_COLUMNS = (
     "vas_loss",
     "init_loss",
     "mean_q",
+    "critic_weight",
+    "critic_agreement",
     "critic_queries",
     "critic_hits",
     "critic_failures",

@@ -44,6 +44,7 @@ from vias.methods.vis import (
     StopRule,
     collect,
     collect_demos,
+    collection_agreement,
     consistency_trust,
     critic_consistency,
     critic_query,
@@ -105,6 +106,10 @@ class Trainer:
         self.init_rng = np.random.default_rng([config.seed, 3])
         self.init_buffer: InitBuffer | None = None  # D_init, once VIS has collected it
         self.visits = evidence.VisitCounts()  # n(o, a) of the agent's own steps
+        # critic_trust = "agreement": f of each action taken beside the return that followed,
+        # from VIS's collection and the training episodes, and the weight it last gave
+        self.agreement = evidence.ReturnAgreement(agent.gamma)
+        self.agreement_weight = 1.0
         self.timer = PhaseTimer()  # CPU seconds per phase, saved in checkpoints and results
         critic = critic if critic is not None else self._make_critic()
         self.critic = None if critic is None else TimedCritic(critic, self.timer)
@@ -234,10 +239,11 @@ class Trainer:
                 q = self.learner.q_values([tokens], [admissible])[0]
                 chosen = self.policy.select(q)
 
-        f, f_admissible, rating = math.nan, None, None
+        f, f_admissible, rating, f_seen = math.nan, None, None, math.nan
         if self.critic is not None and self.episode_step % self.query_every == 0:
             query = critic_query(env, observation)
             values = self.critic.score([query])[0]
+            f_seen = float(values[chosen])
             if self.method.vas:
                 f = float(values[chosen])  # NaN when the critic failed: VAS skips it
                 f_admissible = values
@@ -249,7 +255,8 @@ class Trainer:
                 )
 
         with timer.phase("environment"):
-            self._store_step(env, chosen, tokens, admissible, f, f_admissible, rating)
+            self._store_step(env, chosen, tokens, admissible, f, f_admissible, rating,
+                             f_seen)
 
     def _greedy_episode(self) -> bool:
         """Whether this training episode is acted greedily (``greedy_episode_every``): the
@@ -257,12 +264,15 @@ class Trainer:
         every = self.config.agent.greedy_episode_every
         return every > 0 and self.episodes % every == every - 1
 
-    def _store_step(self, env, chosen, tokens, admissible, f, f_admissible, rating) -> None:
+    def _store_step(self, env, chosen, tokens, admissible, f, f_admissible, rating,
+                    f_seen) -> None:
         """Take the chosen action, store the transition, begin a new episode at its end."""
         info = self.info
         next_observation, reward, terminated, truncated, next_info = env.step(
             info["admissible"][chosen]
         )
+        if self.config.agent.critic_trust == "agreement":
+            self.agreement.add_step(f_seen, reward, terminated or truncated)
         if self.method.rs:
             reward = shaped_reward(reward, rating, self.config.shaping.rs_eta)
         step = Transition(
@@ -342,6 +352,7 @@ class Trainer:
                 "vis_rng": self.vis_rng.bit_generator.state,
                 "vis_summary": self.vis_summary,
                 "critic_stats": self._critic_stats(),
+                "agreement": self.agreement.state_dict(),
             })
 
     def _load_vis(self, saved: dict[str, Any]) -> None:
@@ -350,6 +361,10 @@ class Trainer:
         self.init_buffer.load_state_dict(saved["init_buffer"])
         self.vis_rng.bit_generator.state = saved["vis_rng"]
         self.vis_summary = dict(saved["vis_summary"])
+        if saved.get("agreement") is not None:  # shares saved before the agreement lack it
+            self.agreement.load_state_dict(saved["agreement"])
+            self.agreement_weight = self.agreement.weight(
+                self.config.agent.agreement_tolerance)
         self.vis_summary["critic_trust"] = self._critic_trust()  # this run's trust settings
         for name, value in (saved["critic_stats"] or {}).items():  # the queries VIS made
             if isinstance(value, int | float) and name != "ms_per_query":
@@ -410,42 +425,58 @@ class Trainer:
                            vis_updates_run=summary["vis_updates_run"] + last["vis_updates_run"])
         self.learner.finish_pretraining()  # the average of the weights, with vis_averaging
         summary["vis_rounds"] = float(shaping.vis_rounds)
-        summary["critic_consistency"] = critic_consistency(steps, answers, self.config.agent.gamma)
+        agent = self.config.agent
+        summary["critic_consistency"] = critic_consistency(steps, answers, agent.gamma)
+        self.agreement = collection_agreement(steps, answers, agent.gamma)
+        summary["critic_agreement"] = self.agreement.correlation()
+        summary["critic_agreement_pairs"] = float(len(self.agreement))
+        self.agreement_weight = self.agreement.weight(agent.agreement_tolerance)
         if shrinks:  # the fit kept whole, then shrunk as far as it is trusted
             if shaping.vis_prior == "critic":
                 prior = self.init_buffer.mean_value()
             fitted = critic_consistency(
-                steps, fitted_values(self.learner, self.tokenizer, admissible),
-                self.config.agent.gamma)
-            trust = consistency_trust(fitted, self.config.agent.trust_tolerance)
+                steps, fitted_values(self.learner, self.tokenizer, admissible), agent.gamma)
+            trust = (self.agreement_weight if shaping.vis_trust_measure == "agreement"
+                     else consistency_trust(fitted, agent.trust_tolerance))
             self.learner.shrink_values(prior, trust)
             self.init_buffer.shrink(prior, trust)
             summary.update(vis_prior=prior, vis_fitted_consistency=fitted, vis_value_trust=trust)
         self.vis_summary = summary
         summary["critic_trust"] = self._critic_trust()
+        if agent.critic_trust == "agreement":
+            evidence_said = (f"rank agreement with the returns {summary['critic_agreement']:.3f} "
+                             f"over {int(summary['critic_agreement_pairs'])} steps")
+        else:
+            evidence_said = f"Bellman residual {summary['critic_consistency']:.3f}"
+        weighed = ("D_init's term weighs" if agent.critic_trust == "consistency-init"
+                   else "its terms weigh")
+        shrink_said = ""
+        if shrinks:
+            measured = ("by that agreement" if shaping.vis_trust_measure == "agreement"
+                        else f"the fit's residual {summary['vis_fitted_consistency']:.3f}, so")
+            shrink_said = (f"; {measured} its values shrink x{summary['vis_value_trust']:.2f} "
+                           f"around {summary['vis_prior']:.3f}")
         self._say(
             f"VIS: pre-trained on {int(summary['vis_pairs'])} pairs of "
             f"{int(summary['vis_observations'])} observations in "
             f"{int(summary['vis_updates_run'])} updates, loss "
             f"{summary['vis_loss_first']:.4f} -> {summary['vis_loss_last']:.4f}; the critic's "
-            f"Bellman residual {summary['critic_consistency']:.3f}, so "
-            + ("D_init's term weighs" if self.config.agent.critic_trust == "consistency-init"
-               else "its terms weigh")
-            + f" x{summary['critic_trust']:.2f} in training"
-            + (f"; the fit's residual {summary['vis_fitted_consistency']:.3f}, so its values "
-               f"shrink x{summary['vis_value_trust']:.2f} around {summary['vis_prior']:.3f}"
-               if shrinks else "")
+            f"{evidence_said}, so {weighed} x{summary['critic_trust']:.2f} in training"
+            f"{shrink_said}"
         )
 
     def _critic_trust(self) -> float:
         """The factor of the critic's terms in training (lambda, init_weight; init_weight
         alone under ``consistency-init``): 1, faded by the critic's own Bellman residual, so
         that values that are not returns do not hold the learner back. 1 under ``constant``
-        and where no residual was measured (no VIS)."""
+        and where no residual was measured (no VIS); under ``agreement`` the weight of the
+        critic's rank agreement with the returns observed so far (``_evaluate`` renews it)."""
         agent = self.config.agent
         residual = (self.vis_summary or {}).get("critic_consistency", float("nan"))
         if agent.critic_trust == "constant":
             return 1.0
+        if agent.critic_trust == "agreement":
+            return self.agreement_weight
         return consistency_trust(residual, agent.trust_tolerance)
 
     def _round_greedy(self) -> Callable[[str, dict, Any], int]:
@@ -481,6 +512,9 @@ class Trainer:
         return [self.greedy.select(values) for values in q]
 
     def _evaluate(self) -> None:
+        agent = self.config.agent
+        if agent.critic_trust == "agreement" and self.step > 0:
+            self.agreement_weight = self.agreement.weight(agent.agreement_tolerance)
         result = evaluate(
             self.eval_envs, self._greedy_choices, self.config.eval_episodes,
             self.config.agent.gamma,
@@ -504,6 +538,10 @@ class Trainer:
             row[name] = float(np.mean(values)) if values else None
         self.train_stats = []
         critic = self._critic_stats()
+        if critic is not None and (self.method.vas or self.method.vis):
+            row["critic_weight"] = self._critic_trust()  # the factor of its terms from here on
+            if agent.critic_trust == "agreement":
+                row["critic_agreement"] = self.agreement.correlation()
         if critic is not None:
             row.update(
                 critic_queries=critic["queries"],
@@ -556,6 +594,8 @@ class Trainer:
             "policy": self.policy.state_dict(),
             "init_buffer": None if self.init_buffer is None else self.init_buffer.state_dict(),
             "visits": self.visits.state_dict(),
+            "agreement": self.agreement.state_dict(),
+            "agreement_weight": self.agreement_weight,
             "rng": ckpt.capture_rng(self._generators()),
             "env": self.env.snapshot(),
             "episode_step": self.episode_step,
@@ -584,6 +624,9 @@ class Trainer:
             self.init_buffer.load_state_dict(saved["init_buffer"])
         if saved.get("visits") is not None:
             self.visits.load_state_dict(saved["visits"])
+        if saved.get("agreement") is not None:  # checkpoints from before the agreement
+            self.agreement.load_state_dict(saved["agreement"])
+            self.agreement_weight = saved["agreement_weight"]
         ckpt.restore_rng(saved["rng"], self._generators())
         self.observation, self.info = self.env.restore(saved["env"])
         self.episode_step = saved["episode_step"]

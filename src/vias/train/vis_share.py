@@ -40,6 +40,7 @@ STOP_FIELDS = ("vis_patience", "vis_holdout", "vis_check_every", "vis_min_improv
                "vis_collect_patience")
 AVERAGING_FIELDS = ("vis_averaging",)  # in the key only where VIS averages its weights
 PRIOR_FIELDS = ("vis_prior",)  # in the key only where the fit shrinks to the critic's mean
+MEASURE_FIELDS = ("vis_trust_measure",)  # in the key only where it is not the fit's residual
 
 
 def vis_key(config: RunConfig) -> str:
@@ -61,7 +62,8 @@ def vis_key(config: RunConfig) -> str:
         "shaping": {name: getattr(shaping, name) for name in SHAPING_FIELDS + (
             STOP_FIELDS if shaping.vis_patience or shaping.vis_collect_patience else ()) + (
             AVERAGING_FIELDS if shaping.vis_averaging else ()) + (
-            PRIOR_FIELDS if shaping.vis_prior != "network" else ())},
+            PRIOR_FIELDS if shaping.vis_prior != "network" else ()) + (
+            MEASURE_FIELDS if shaping.vis_trust_measure != "fit-consistency" else ())},
         "demos_sha256": hashlib.sha256(demos).hexdigest(),
     }
     text = json.dumps(payload, sort_keys=True, default=str)
