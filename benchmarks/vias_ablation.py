@@ -32,11 +32,14 @@ from vias.home.tasks import TASKS
 LEVEL = "constant:0.25"
 
 # arm -> (method, critic, overrides): each VIAS arm differs from `vias` in one setting, but
-# for two pairs: the trust switched off whole (the paper's VIAS) and the two settings that
-# each lifted VIAS with minilm alone, together.
+# for three pairs: the trust measured by the critic's agreement with the returns, the trust
+# switched off whole (the paper's VIAS) and the two settings that each lifted VIAS with
+# minilm alone, together.
 ARMS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "tdqn": ("tdqn", "minilm", ()),  # the critic is not read
     "vias": ("tdqn-vias", "minilm", ()),
+    "agreement": ("tdqn-vias", "minilm", ("critic_trust=agreement",
+                                          "vis_trust_measure=agreement")),
     "vas": ("tdqn-vas", "minilm", ()),
     "trust-off": ("tdqn-vias", "minilm", ("critic_trust=constant", "vis_trust=false")),
     "init-only-critic-prior": ("tdqn-vias", "minilm", ("critic_trust=consistency-init",
