@@ -7,7 +7,7 @@ Reads finished runs of ``vias sweep`` folders (the grid's, and a sweep of the ot
 with the grid's settings), keeps those of the paper protocol with ``--steps`` steps and the
 given seeds, and prints, per task and critic, the mean over seeds of the final success and
 the normalised AUC of TDQN, of LLM-greedy with that critic (what the critic alone achieves)
-and of TDQN+VIAS, with issue 22's checks of point 2: VIAS ends >= LLM-greedy + 0.05 (or
+and of TDQN+VIAS, with the critic-quality checks: VIAS ends >= LLM-greedy + 0.05 (or
 >= 0.95), its AUC is not below TDQN's, and with oracle:0.1 it ends >= 0.9. ``--plot`` writes
 the critic-quality curve of every task (final success against SIGMA) as PNG and SVG.
 """
@@ -65,7 +65,8 @@ def _counts(run: Run, seeds: set[int], steps: int) -> bool:
 
 
 def checks(sigma: str, tdqn: Cell | None, greedy: Cell | None, vias: Cell) -> list[str]:
-    """Issue 22, point 2, for one task and critic: what holds (ok) and what does not (FAIL)."""
+    """The critic-quality checks of one task and critic: what holds (ok) and what does not
+    (FAIL)."""
     out = []
     if greedy is not None:
         bar = min(greedy.final + 0.05, 0.95)
@@ -79,7 +80,7 @@ def checks(sigma: str, tdqn: Cell | None, greedy: Cell | None, vias: Cell) -> li
 
 def table(found: dict[tuple, Cell], sigmas: list[str]) -> list[str]:
     lines = ["final success / normalised AUC (seeds), mean over seeds",
-             "| task | critic | TDQN | LLM-greedy | TDQN+VIAS | point 2 |",
+             "| task | critic | TDQN | LLM-greedy | TDQN+VIAS | checks |",
              "|---|---|---|---|---|---|"]
     for task in TASKS:
         tdqn = found.get((task, "tdqn", None))

@@ -6,6 +6,9 @@ Queries come from random walks in the vias household environment (all three task
 from synthetic text when the environment is not importable. "cold" is a fresh critic
 (model loaded beforehand, no embedding cached); "warm" asks the same queries again (all
 embeddings in memory); "cache hit" is a CachedCritic answering from SQLite.
+
+Against: the cache hit, what a rerun of the same queries pays, is the reference each cold and
+warm figure is read beside; llama.cpp (a real language model served locally) beside minilm.
 """
 
 from __future__ import annotations

@@ -15,6 +15,10 @@ are there (``../shared/virtualhome`` from the project root, or ``VIAS_VIRTUALHOM
 - plans/s: planner searches per second from random mid-episode states, with the
   instance's planner cache cleared before each call, so every call is a real search;
   plan len: their mean length; admissible: mean admissible actions per step.
+
+Against: the simulator's own core (step/core: what the environment adds to the world model)
+and the project's budget of tens of microseconds a step (docs/design/run-time.md); VirtualHome's
+TestScene1 beside the generated homes says how the figures carry over to a real scene.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Issue 22's acceptance checks, read from a grid of finished runs (`vias reproduce`).
+"""The paper grid's acceptance checks, read from a grid of finished runs (`vias reproduce`).
 
     python benchmarks/grid_acceptance.py docs/results/paper/data [--seeds 0-2] [--steps 20000]
 
@@ -11,7 +11,8 @@ TDQN's AUC, LLM-greedy's success, and the checks:
 - ``oracle:0.1``: final >= 0.9 and >= LLM-greedy + 0.05 (or >= 0.95);
 - any oracle: AUC >= TDQN's;
 - ``random``: AUC >= TDQN's - 0.05;
-- ``minilm``: AUC >= TDQN's - 0.05 (point 3) and >= TDQN's (point 4).
+- ``minilm``: AUC >= TDQN's - 0.05 (no harm from a bad critic) and >= TDQN's (a gain from a
+  language model).
 
 The checks compare means; the column "VIAS - TDQN AUC" says how sure each comparison is: the
 mean of the per-seed differences (seed s of TDQN+VIAS against seed s of TDQN), the 95%

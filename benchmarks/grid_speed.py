@@ -20,7 +20,7 @@
    ``vias train`` options to this code's run alone: the baseline's own defaults set in this
    code (``--this-args "--vis-observations 1500 --vis-rounds 3 --vis-round-observations
    500"`` gives it 8fec61a's VIS sizes), so the pair does the same work.
-2. The paper's 10-seed grid of issue 17 (per task: TDQN; TDQN+RS, +VIS, +VAS, +VIAS with
+2. The paper's 10-seed grid of 270 training runs (per task: TDQN; TDQN+RS, +VIS, +VAS, +VIAS with
    minilm; TDQN+VIAS and LLM-greedy with oracle:0.05; TDQN+VIAS with oracle:0.1 and with the
    random critic; 10 seeds, 20,000 steps, evaluation every 1,000 steps on 10 episodes)
    extrapolated to 2 cores: one short run (``--grid-steps``) of each kind on ``--task``
@@ -231,7 +231,7 @@ def grid(args, root: Path) -> None:
     runs = len(GRID) * GRID_SEEDS * GRID_TASKS
     grid_cpu = total * GRID_SEEDS * GRID_TASKS
     print(f"   {runs} runs: {grid_cpu / 3600:.1f} CPU hours; on {CORES} cores "
-          f"{format_duration(grid_cpu / CORES)} (issue 23's goal: 5 hours)")
+          f"{format_duration(grid_cpu / CORES)} (the goal: 5 hours)")
     print("   where the grid's CPU goes (VIS's phases as timed; the rest before step 0: start-up, "
           "VIS's critic, the first evaluation; the cost per step split as the runs' other phases)")
     for phase, seconds in grid_phases.items():

@@ -3,7 +3,7 @@
     python benchmarks/heldout_cost.py docs/results/paper/data docs/results/heldout/data \
         [--seeds 0-9] [--steps 20000]
 
-Issue 22, point 5. For TDQN and for TDQN+VIAS with each critic of the held-out grid (the
+For TDQN and for TDQN+VIAS with each critic of the held-out grid (the
 `heldout` sweep config: minilm and oracle:0.05), per task, over the seeds of --seeds that have
 finished under both protocols: mean normalised AUC and final success under the paper protocol
 (one fixed home) and under the held-out one (a fresh home per instance, test homes never

@@ -16,6 +16,9 @@ For each task (its train games, generated into the cache on first use):
   commands, the share where TextWorld's walkthrough is longer than the shortest plan found
   by breadth-first search over the game's logical states, and its mean excess in steps;
   states whose search exceeds its budget are counted apart.
+
+Against: the same walk without the oracle (what the critic's answers add to a step), and
+breadth-first search's shortest plan as the reference for the walkthrough's length.
 """
 
 from __future__ import annotations

@@ -302,12 +302,12 @@ def test_cli_errors(tmp_path, run_folder):
 
 
 def test_the_soak_benchmark_in_brief(run_folder, tmp_path, monkeypatch):
-    """benchmarks/serve_soak.py for a few seconds: every kind of request it mixes in gets
+    """benchmarks/studies/serve_soak.py for a few seconds: every kind of request it mixes in gets
     the answer it should, with no 5xx, no connection error and no traceback."""
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "serve_soak.py"
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "studies" / "serve_soak.py"
     spec = importlib.util.spec_from_file_location("serve_soak", path)
     soak = importlib.util.module_from_spec(spec)
     monkeypatch.setitem(sys.modules, "serve_soak", soak)  # its dataclasses look it up there

@@ -22,23 +22,30 @@ BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
 
 
 def load_benchmark(name: str, monkeypatch: pytest.MonkeyPatch | None = None) -> ModuleType:
-    """``benchmarks/<name>.py`` as a fresh module, as it runs as a script: with benchmarks/ on
-    sys.path while it loads (some import a script beside them) and in sys.modules (a dataclass
-    looks its module up there). With ``monkeypatch`` both last until the test ends (for a
-    script that imports its neighbours inside a function) and are undone then."""
-    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+    """``benchmarks/<name>.py`` (``studies/<script>`` for a study) as a fresh module, as it runs
+    as a script: with benchmarks/ and the script's own folder on sys.path while it loads (some
+    import a script beside them or a maintained one above) and in sys.modules under the
+    script's name (a dataclass looks its module up there). With ``monkeypatch`` both last until
+    the test ends (for a script that imports its neighbours inside a function) and are undone
+    then."""
+    path = BENCHMARKS / f"{name}.py"
+    module_name = path.stem
+    folders = list(dict.fromkeys([str(BENCHMARKS), str(path.parent)]))
+    spec = importlib.util.spec_from_file_location(module_name, path)
     module = importlib.util.module_from_spec(spec)
     if monkeypatch is not None:
-        monkeypatch.syspath_prepend(str(BENCHMARKS))
-        monkeypatch.setitem(sys.modules, name, module)
+        for folder in folders:
+            monkeypatch.syspath_prepend(folder)
+        monkeypatch.setitem(sys.modules, module_name, module)
         spec.loader.exec_module(module)
         return module
-    sys.modules[name] = module
-    sys.path.insert(0, str(BENCHMARKS))
+    sys.modules[module_name] = module
+    sys.path[:0] = folders
     try:
         spec.loader.exec_module(module)
     finally:
-        sys.path.remove(str(BENCHMARKS))
+        for folder in folders:
+            sys.path.remove(folder)
     return module
 
 

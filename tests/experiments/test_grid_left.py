@@ -1,4 +1,4 @@
-"""benchmarks/grid_left.py: what is left of a grid, costed from its finished runs."""
+"""benchmarks/studies/grid_left.py: what is left of a grid, costed from its finished runs."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from experiments_testlib import load_benchmark
 
 
 def _main():
-    return load_benchmark("grid_left").main
+    return load_benchmark("studies/grid_left").main
 
 
 def _finish(root: Path, run: str, acting: float, td_updates: float) -> None:

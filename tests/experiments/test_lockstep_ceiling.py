@@ -1,4 +1,5 @@
-"""benchmarks/lockstep_ceiling.py: R runs' copies of a batch share nothing but their kept ids."""
+"""benchmarks/studies/lockstep_ceiling.py: R runs' copies of a batch share nothing but their
+kept ids."""
 
 from __future__ import annotations
 
@@ -16,12 +17,12 @@ def task():
     config = RunConfig(task="prepare-food", method="tdqn", critic="none")
     tokenizer = Tokenizer(config.make_env("train").vocabulary_words(),
                           max_len=config.agent.max_tokens)
-    return load_benchmark("lockstep_ceiling"), config, tokenizer
+    return load_benchmark("studies/lockstep_ceiling"), config, tokenizer
 
 
 def test_runs_copies_share_no_prefix_and_keep_the_part_markers(task):
     module, config, tokenizer = task
-    trie_of = load_benchmark("lockstep_gru").trie_of
+    trie_of = load_benchmark("studies/lockstep_gru").trie_of
     walk = module.random_walk(config, tokenizer, 60)
     vocab, kept = tokenizer.vocab_size, module.kept_ids(tokenizer)
     batch = [step["obs"] for step in walk.steps[::3]]

@@ -1,4 +1,5 @@
-"""benchmarks/lockstep_gru.py: several runs' GRU forwards in one loop give each run's own."""
+"""benchmarks/studies/lockstep_gru.py: several runs' GRU forwards in one loop give each run's
+own."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from vias.agent.gru import _forward_steps
 
 
 def test_runs_in_lockstep_give_each_runs_own_states():
-    module = load_benchmark("lockstep_gru")
+    module = load_benchmark("studies/lockstep_gru")
     rng = np.random.default_rng(0)
     stem = rng.integers(1, 9, size=12)
     tries = []

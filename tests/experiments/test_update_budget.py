@@ -1,4 +1,5 @@
-"""benchmarks/update_budget.py: variants of the TD update budget against the committed grid."""
+"""benchmarks/studies/update_budget.py: variants of the TD update budget against the committed
+grid."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from vias.train.config import RunConfig
 
 @pytest.fixture
 def module(monkeypatch):
-    return load_benchmark("update_budget", monkeypatch)
+    return load_benchmark("studies/update_budget", monkeypatch)
 
 
 def test_only_settings_that_change_a_methods_results_are_named(module):

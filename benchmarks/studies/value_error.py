@@ -1,6 +1,6 @@
 """How far is a trained policy's Q from the planner's Q* on the states its test episodes reach?
 
-    python benchmarks/value_error.py RUN_FOLDER [RUN_FOLDER ...] [--episodes 30]
+    python benchmarks/studies/value_error.py RUN_FOLDER [RUN_FOLDER ...] [--episodes 30]
 
 For every run folder with a checkpoint, the greedy policy of the checkpoint plays the run's
 evaluation instances (instance seeds 0, 1, ...), as the run's evaluation does. At each

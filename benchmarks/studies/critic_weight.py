@@ -1,6 +1,6 @@
 """Does TD overrule an imperfect critic where the agent has its own evidence? Options compared.
 
-    python benchmarks/critic_weight.py --out runs/critic-weight --workers 2
+    python benchmarks/studies/critic_weight.py --out runs/critic-weight --workers 2
         [--sigmas 0.1,0.2] [--seeds 0] [--steps 6000] [--options constant,visits-8,...]
         [--tasks all] [--report-only]
 

@@ -1,6 +1,6 @@
 """How Bellman-consistent is a critic? Its own residual, and the trust the learner gives it.
 
-    python benchmarks/critic_consistency.py [--critics oracle,oracle:0.05,oracle:0.1,minilm]
+    python benchmarks/studies/critic_consistency.py [--critics oracle,oracle:0.05,oracle:0.1,minilm]
                                             [--steps 300] [--seed 0]
 
 A random agent plays each task's train split; the critic is asked about every observation;

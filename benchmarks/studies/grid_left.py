@@ -1,7 +1,7 @@
 """How much of a 10-seed grid is left, read from the grid's own finished runs.
 
-    python benchmarks/grid_left.py runs/paper14 [--cores 2] [--seeds 0-9]
-    python benchmarks/grid_left.py runs/heldout --config heldout
+    python benchmarks/studies/grid_left.py runs/paper14 [--cores 2] [--seeds 0-9]
+    python benchmarks/studies/grid_left.py runs/heldout --config heldout
 
 Every run of the grid (`vias reproduce`'s, `vias.experiments.reproduce.full_plan`; with
 ``--config``, the runs of that sweep file or shipped config) that has a
@@ -12,8 +12,8 @@ and of its TD updates, then the CPU hours left and the hours on ``--cores`` work
 share the work evenly, and what the whole grid costs (finished runs as they ran, plus the
 estimate of what is left).
 
-The runs of one cell may have run on different machines (the CPU changes between
-sessions): compare phases of runs made on one machine only.
+The runs of one cell may have run on different machines (the committed grids ran on
+several): compare phases of runs made on one machine only.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The most that stepping R runs in lockstep could save on a TD update, a VIS update and acting.
 
-    python benchmarks/lockstep_ceiling.py [--task prepare-food] [--runs 1,5,10] [--batch 32]
+    python benchmarks/studies/lockstep_ceiling.py [--task prepare-food] [--runs 1,5,10] [--batch 32]
                                           [--vis-batch 64] [--repeats 30] [--rounds 3]
                                           [--warm 200]
 

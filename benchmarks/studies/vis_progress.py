@@ -1,6 +1,6 @@
 """When has VIS learned? The greedy policy measured along pre-training, update by update.
 
-    python benchmarks/vis_progress.py [--tasks all] [--seeds 0-2] [--critic oracle:0.05]
+    python benchmarks/studies/vis_progress.py [--tasks all] [--seeds 0-2] [--critic oracle:0.05]
         [--every 100] [--episodes 30] [--protocol paper] [--workers 1] [-- TRAIN FLAGS]
 
 For each task and seed, TDQN+VIS is pre-trained with the default settings (no training

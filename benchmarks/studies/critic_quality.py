@@ -1,6 +1,7 @@
 """The critic-eval table: each critic against the planner's Q* on all three tasks.
 
-    python benchmarks/critic_quality.py [--states 100] [--llamacpp-states 15] [--no-llamacpp]
+    python benchmarks/studies/critic_quality.py [--states 100] [--llamacpp-states 15]
+                                                [--no-llamacpp]
 
 Critics: minilm (embedded), llamacpp (SmolLM2-135M served by llama.cpp; slow, so fewer
 states), and the planner oracle exact and with Gaussian noise (not language models). A

@@ -1,6 +1,6 @@
 """Success curves of finished runs, and their mean over seeds, as a Markdown table.
 
-    python benchmarks/mean_curves.py LABEL=GLOB [LABEL=GLOB ...] [--points 11]
+    python benchmarks/studies/mean_curves.py LABEL=GLOB [LABEL=GLOB ...] [--points 11]
 
 Each GLOB names run folders (``runs/arm/prepare-food/tdqn-vias/oracle-0.1/seed*``); each row
 is the mean success curve of its folders (their ``metrics.csv``, the first ``--points``

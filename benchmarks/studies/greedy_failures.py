@@ -1,6 +1,6 @@
 """Why does a trained policy fail a test episode? Cycles of the greedy policy, and what holds them.
 
-    python benchmarks/greedy_failures.py RUN_FOLDER [RUN_FOLDER ...] [--episodes 30]
+    python benchmarks/studies/greedy_failures.py RUN_FOLDER [RUN_FOLDER ...] [--episodes 30]
 
 For every run folder with a checkpoint (a ``vias train`` or ``vias sweep`` run), the greedy
 policy of the checkpoint plays the run's evaluation instances (instance seeds 0, 1, ...), as

@@ -1,6 +1,7 @@
 """How much of the trie GRU's time is arithmetic, and how much the fixed cost of its steps?
 
-    python benchmarks/gru_floor.py [--task prepare-food] [--batch 64] [--repeats 40] [--script]
+    python benchmarks/studies/gru_floor.py [--task prepare-food] [--batch 64] [--repeats 40]
+                                           [--script]
 
 The trie GRU (``vias.agent.gru``) runs one Python step per depth of the batch's trie, each
 a handful of torch calls. Each call has a fixed cost (Python, the dispatcher, allocating

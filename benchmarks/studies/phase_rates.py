@@ -1,7 +1,7 @@
 """How close each phase of a run is to the machine: multiply-adds done, the rate achieved,
 and this machine's dense matrix-product rate measured in the same process.
 
-    python benchmarks/phase_rates.py [--task prepare-food] [--method tdqn-vias]
+    python benchmarks/studies/phase_rates.py [--task prepare-food] [--method tdqn-vias]
                                      [--critic oracle:0.05] [--steps 3000] [--repeats 20]
                                      [FLAGS of vias train after --]
 

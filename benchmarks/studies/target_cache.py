@@ -1,6 +1,6 @@
 """How often a TD update's target network runs, and what it costs, in a real TDQN run.
 
-    python benchmarks/target_cache.py [--task prepare-food] [--steps 8000] [--method tdqn]
+    python benchmarks/studies/target_cache.py [--task prepare-food] [--steps 8000] [--method tdqn]
 
 The learner keeps the target heads of each distinct o' until the next target sync
 (``target_cache_size``); a TD update runs the target network only on the o' of its batch

@@ -1,6 +1,7 @@
 """Does VIAS keep what a good critic gives it? The acceptance table of the head start.
 
-    python benchmarks/head_start.py --out runs/head-start --workers 2 [--set FIELD=VALUE ...]
+    python benchmarks/studies/head_start.py --out runs/head-start --workers 2
+        [--set FIELD=VALUE ...]
 
 Trains, on every task, 3 seeds x 10,000 steps (evaluation every 1,000 steps, 30 episodes:
 ``--eval-episodes``; with 10, one seed's point moves by 0.1 and the 0.05 check reads noise):

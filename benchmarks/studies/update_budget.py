@@ -1,14 +1,14 @@
 """Does a learner that does fewer or larger TD updates keep learning? Variants against the grid.
 
-    python benchmarks/update_budget.py --out runs/update-budget \
+    python benchmarks/studies/update_budget.py --out runs/update-budget \
         --variant "every8=--update-every 8" [--variant NAME=FLAGS ...] \
         [--grid docs/results/paper/data] [--method tdqn] [--critic none] [--tasks all] \
         [--seeds 0-4] [--steps 20000] [--eval-every 1000] [--eval-episodes 30] [--workers 2]
         [--report-only]
 
-Issue 23, point 4. TD updates are three quarters of a 20,000-step TDQN run's CPU and two thirds
-of the paper grid's, and their products already run near this CPU's dense rate (docs/speed.md,
-"Session 17"), so what is left is fewer multiply-adds per environment step: fewer updates
+TD updates are three quarters of a 20,000-step TDQN run's CPU and two thirds of the paper
+grid's, and their products already run near this CPU's dense rate (docs/design/run-time.md),
+so what is left is fewer multiply-adds per environment step: fewer updates
 (``--update-every``) or fewer, larger ones (``--batch-size``). Such a change is not exact, so
 the question is whether the learning curves stay within seed noise.
 
@@ -30,18 +30,21 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import shlex
+import sys
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from grid_speed import ROOT, run_in_child
-from heldout_cost import difference_of_means
 from vias.experiments.analysis import Run, load_runs, normalised_auc
 from vias.experiments.grid import parse_seeds
 from vias.home.tasks import TASKS
 from vias.train.config import RunConfig
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the maintained scripts
+from grid_speed import ROOT, run_in_child
+from heldout_cost import difference_of_means
 
 
 @dataclass

@@ -1,6 +1,6 @@
 """Soak test of `vias serve`: a long load of good and bad requests on loopback.
 
-    python benchmarks/serve_soak.py [--checkpoint RUN] [--seconds 600] [--clients 4]
+    python benchmarks/studies/serve_soak.py [--checkpoint RUN] [--seconds 600] [--clients 4]
                                     [--rate 20] [--max-requests 60000] [--bucket 60]
 
 Starts `vias serve` on a free loopback port (``--checkpoint``: a run folder; without it, a

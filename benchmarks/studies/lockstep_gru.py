@@ -1,6 +1,6 @@
 """What stepping several runs in lockstep would buy the GRU: one loop of calls for all of them.
 
-    python benchmarks/lockstep_gru.py [--task prepare-food] [--batch 32] [--runs 1,2,5,10]
+    python benchmarks/studies/lockstep_gru.py [--task prepare-food] [--batch 32] [--runs 1,2,5,10]
                                       [--repeats 30]
 
 At today's batch most of a TD update is the fixed cost of its torch calls
@@ -25,8 +25,8 @@ import argparse
 
 import numpy as np
 import torch
-
 from gru_floor import best_ms  # a script beside this one
+
 from vias.agent import Tokenizer
 from vias.agent.gru import PrefixTrie, _forward_steps
 from vias.train.config import RunConfig

@@ -1,6 +1,6 @@
 """What makes an exact critic's head start dip when TD begins? One cause switched at a time.
 
-    python benchmarks/onset_dip.py --out runs/onset-dip --workers 2 [--seeds 0-2]
+    python benchmarks/studies/onset_dip.py --out runs/onset-dip --workers 2 [--seeds 0-2]
         [--variants default,td-fit-action,...] [--protocol paper] [--report-only]
 
 TDQN+VIS and TDQN+VIAS with the exact planner critic (``oracle``), every task, 2,000 steps,

@@ -1,6 +1,6 @@
 """Does VIS's trust (``vis_trust``) remove the harm of a critic whose values are not returns?
 
-    python benchmarks/vis_trust.py --before runs/reproduce --after runs/reproduce2 \
+    python benchmarks/studies/vis_trust.py --before runs/reproduce --after runs/reproduce2 \
         [--critics minilm,random,oracle:0.1] [--steps 20000]
 
 Reads two grids of finished runs made with the same settings (the paper protocol, 20,000

@@ -1,7 +1,7 @@
 """The mention bits of one new observation: this code against another commit's, in CPU ms,
 and whether both give the same bytes.
 
-    python benchmarks/mention_speed.py [--baseline f38650a] [--steps 4000]
+    python benchmarks/studies/mention_speed.py [--baseline f38650a] [--steps 4000]
 
 Observations: the distinct ones of a uniform-random walk of ``--steps`` steps (seed 1) on
 every task under both protocols, words as tokens as the agent reads them. Each code's
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -50,6 +51,7 @@ def main() -> None:
     parser.add_argument("--baseline", default="f38650a")
     parser.add_argument("--steps", type=int, default=4000)
     args = parser.parse_args()
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the maintained scripts
     from grid_speed import export_commit
 
     with tempfile.TemporaryDirectory(prefix="vias-mention-speed-") as folder:

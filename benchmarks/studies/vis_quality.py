@@ -1,6 +1,6 @@
 """How good is the warm start itself? VIS with the exact critic, before any training.
 
-    python benchmarks/vis_quality.py [--tasks all] [--seeds 0] [--episodes 30] [--workers 2]
+    python benchmarks/studies/vis_quality.py [--tasks all] [--seeds 0] [--episodes 30] [--workers 2]
 
 For each task and seed, TDQN+VIS with the exact planner oracle is pre-trained (no training
 step) in four forms, and its greedy policy plays the first ``--episodes`` instances of the

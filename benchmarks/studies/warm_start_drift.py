@@ -1,6 +1,6 @@
 """Why a correct warm start was lost: the experiment that tells the causes apart.
 
-    python benchmarks/warm_start_drift.py [--task prepare-food] [--steps 3000] [--seed 0]
+    python benchmarks/studies/warm_start_drift.py [--task prepare-food] [--steps 3000] [--seed 0]
                                           [--variants td,exact-taken,...] [--workers 2]
 
 TDQN+VIS with the exact planner critic (``oracle``), the learner of the paper's exact

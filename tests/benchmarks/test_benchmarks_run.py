@@ -1,0 +1,89 @@
+"""Every maintained script of benchmarks/ runs: its --help, and a small real call where one is
+cheap (the committed grids under docs/results/ are their input)."""
+
+from __future__ import annotations
+
+import ast
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+BENCHMARKS = ROOT / "benchmarks"
+PAPER = ROOT / "docs" / "results" / "paper"
+HELDOUT = ROOT / "docs" / "results" / "heldout"
+MAINTAINED = (
+    "env_speed", "agent_speed", "grid_speed", "update_speed", "critic_speed", "textworld_speed",
+    "learning_check", "same_bits", "paper_tables", "seed_aucs", "critic_quality_table",
+    "heldout_cost", "grid_acceptance", "vias_ablation", "critic_levels",
+)
+
+
+def run_script(name: str, *args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
+    """``python benchmarks/<name>.py ARGS`` as a user runs it, vias from this checkout's src."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), str(BENCHMARKS)])
+    return subprocess.run([sys.executable, str(BENCHMARKS / f"{name}.py"), *args], cwd=cwd,
+                          env=env, capture_output=True, text=True, timeout=300)
+
+
+def test_the_top_level_holds_exactly_the_maintained_scripts():
+    assert sorted(p.stem for p in BENCHMARKS.glob("*.py")) == sorted(MAINTAINED)
+
+
+@pytest.mark.parametrize("name", MAINTAINED)
+def test_each_maintained_script_says_what_it_measures_and_how_to_run_it(name):
+    doc = ast.get_docstring(ast.parse((BENCHMARKS / f"{name}.py").read_text()))
+    assert doc, f"{name}.py has no module docstring"
+    assert f"python benchmarks/{name}.py" in doc, f"{name}.py's docstring has no usage line"
+
+
+@pytest.mark.parametrize("name", MAINTAINED)
+def test_each_maintained_script_answers_help(name):
+    done = run_script(name, "--help")
+    assert done.returncode == 0, done.stderr
+    assert "usage:" in done.stdout
+
+
+def test_paper_tables_arranges_the_committed_grid():
+    done = run_script("paper_tables", str(PAPER / "summary.json"))
+    assert done.returncode == 0, done.stderr
+    assert "| TDQN |" in done.stdout and "TDQN+VIAS" in done.stdout
+
+
+def test_seed_aucs_reads_every_seed_of_a_committed_cell():
+    cell = PAPER / "data" / "prepare-food" / "tdqn-vias" / "oracle-0.1"
+    done = run_script("seed_aucs", "TDQN=docs/results/paper/data/prepare-food/tdqn/none/seed*",
+                      f"pf={cell}/seed*")
+    assert done.returncode == 0, done.stderr
+    header = done.stdout.splitlines()[0]
+    assert "seed 0" in header and "seed 9" in header
+    assert "minus TDQN, paired" in header
+
+
+def test_grid_acceptance_checks_the_committed_grid():
+    done = run_script("grid_acceptance", str(PAPER / "data"), "--seeds", "0-1")
+    assert done.returncode == 0, done.stderr
+    assert "| prepare-food | oracle:0.1 | 0,1 |" in done.stdout
+
+
+def test_heldout_cost_sets_the_two_committed_grids_side_by_side():
+    done = run_script("heldout_cost", str(PAPER / "data"), str(HELDOUT / "data"),
+                      "--seeds", "0-1")
+    assert done.returncode == 0, done.stderr
+    assert "| setup-table | TDQN | 0,1 |" in done.stdout
+
+
+def test_critic_quality_table_reads_the_committed_grid():
+    done = run_script("critic_quality_table", str(PAPER / "data"), "--seeds", "0-1")
+    assert done.returncode == 0, done.stderr
+    assert "| prepare-food | oracle:0.1 |" in done.stdout
+
+
+def test_vias_ablation_reports_an_empty_folder_as_arms_without_runs(tmp_path):
+    done = run_script("vias_ablation", "--report-only", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    assert "| vias | tdqn-vias minilm, (defaults) |" in done.stdout
