@@ -34,8 +34,8 @@ def test_tdqn_learns_setup_table_from_rewards_alone(tmp_path):
     # onset and pools 5 seeds. Measured, the mean of the last 4 evaluations of seeds 0-4: at
     # the batch of 64, 0.50 0.60 0.38 0.85 0.28 (mean 0.52); at today's 32, 0.65 0.40 0.00
     # 0.70 0.33 (mean 0.42), where some 3 of the 5 average 0.24: 3 seeds and a bar of 0.25
-    # would fail on another CPU's float path (benchmarks/learning_check.py, docs/speed.md
-    # "Session 31"). A learner that does not learn stays at 0.
+    # would fail on another CPU's float path (benchmarks/learning_check.py,
+    # docs/design/run-time.md). A learner that does not learn stays at 0.
     configs = [RunConfig(task="setup-table", method="tdqn", steps=10_000, eval_every=500,
                          seed=seed, protocol="heldout") for seed in range(5)]
     success = _column(_in_two_processes(configs, tmp_path), "success_rate")
@@ -45,7 +45,7 @@ def test_tdqn_learns_setup_table_from_rewards_alone(tmp_path):
 
 @pytest.mark.slow
 def test_vis_with_the_exact_oracle_keeps_its_head_start_when_td_begins(tmp_path):
-    # The onset dip (docs/onset-dip.md): with a fresh Adam the first TD update moved every
+    # The onset dip (docs/design/onset-dip.md): with a fresh Adam the first TD update moved every
     # weight by about lr, and one update took Prepare Food from 0.97 to 0.47. The method
     # guarantees the mean over seeds, not one seed's float path: 3 seeds, 30 episodes per
     # evaluation, two processes. Measured drop with the defaults: 0.01. Step 0 is also the

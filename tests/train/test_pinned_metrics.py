@@ -21,9 +21,10 @@ from vias.train.loop import train
 COLUMNS = ("success_rate", "mean_return", "mean_length", "loss", "td_loss", "vas_loss",
            "init_loss", "mean_q")
 # repinned when the defaults changed: TD warm-up, TD on the action value, the averaged greedy
-# policy (docs/onset-dip.md); then VIS's fitted values shrunk by their trust (vis_trust; this
-# short VIS fits poorly, so its values shrink far, mean_q 0.75 -> 0.25; docs/results/vis-trust.md);
-# then VIS ending with the average of its weights (vis_averaging 0.01; docs/head-start.md)
+# policy (docs/design/onset-dip.md); then VIS's fitted values shrunk by their trust (vis_trust;
+# this short VIS fits poorly, so its values shrink far, mean_q 0.75 -> 0.25;
+# docs/design/critic-trust.md); then VIS ending with the average of its weights (vis_averaging
+# 0.01; docs/design/learner.md)
 PINNED: list[dict[str, float | None]] = [
     {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0, "loss": None,
      "td_loss": None, "vas_loss": None, "init_loss": None, "mean_q": None},

@@ -39,7 +39,7 @@ no tv in sight, "switch on the coffeepot" looks closest to "turn on the tv".
 Values are relative within a query, not calibrated returns: the best action
 of a hopeless state also gets ``q_hi``.
 
-Measured by ``python benchmarks/critic_quality.py --states 60`` (states sampled by
+Measured by ``python benchmarks/studies/critic_quality.py --states 60`` (states sampled by
 ``vias.critics.evaluation.sample_states``): the action it values most is an optimal one
 (highest planner Q*) in 52% of the states of Setup Table, 50% of Prepare Food and 62% of
 Turn on TV, against 23-25% for a random admissible action; the Spearman rank correlation

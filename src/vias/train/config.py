@@ -133,7 +133,7 @@ class ShapingConfig:
         "VIS: a collection stops when this many steps in a row brought no new observation "
         "(else at its target or after 50 steps per observation; none: never early). A later "
         "round whose agent has met every state its policy reaches would else walk its whole "
-        "budget: half of a run's CPU on Setup Table and Turn on TV (docs/speed.md)",
+        "budget: half of a run's CPU on Setup Table and Turn on TV (docs/design/run-time.md)",
         default=1000,
     )
     demos: str | None = _help(
