@@ -1,5 +1,5 @@
 #!/bin/bash
-# The colder-training-policy lead of critic-quality.md, "Session 19" (run from the repository root).
+# The colder training policy on Turn on TV with oracle:0.3 (docs/results/critic-quality.md); run from the repository root.
 export VIAS_CACHE_DIR=${VIAS_CACHE_DIR:-$(mktemp -d)}
 for seed in 0 1 2; do
   vias train --task turn-on-tv --method tdqn-vias --critic oracle:0.3 --seed $seed --steps 5000 \
