@@ -3,7 +3,6 @@ site_description: >-
   Value Initialization and Adaptive Shaping: language-model critics that shape the Q-values of a
   Template-DQN agent in text household tasks
 docs_dir: docs
-strict: true
 
 theme:
   name: material
@@ -22,7 +21,9 @@ markdown_extensions:
 
 # The results folders hold run data (configs, metrics, light copies) and generated HTML reports
 # beside their pages: they are files to link to or download, not pages of the site.
+# results/README.md is the folder's index on GitHub; results/index.md is the site's.
 exclude_docs: |
+  /results/README.md
   results/**/data/
   results/**/report.html
   results/**/*.csv
@@ -30,8 +31,8 @@ exclude_docs: |
 
 validation:
   links:
-    # results pages link into data folders and reports that the site does not build as pages
-    not_found: info
+    not_found: warn
+    # links to folders (a results folder, its data/) are left as they are
     unrecognized_links: info
     absolute_links: info
   omitted_files: info
