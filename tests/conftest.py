@@ -1,4 +1,4 @@
-"""Shared test settings: one torch thread, and a critic cache of the test session's own."""
+"""Shared test settings: one torch thread, and a critic cache of the test run's own."""
 
 import os
 import tempfile

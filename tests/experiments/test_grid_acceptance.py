@@ -1,4 +1,4 @@
-"""benchmarks/grid_acceptance.py: issue 22's checks, at and around their bars."""
+"""benchmarks/grid_acceptance.py: the grid's acceptance checks, at and around their bars."""
 
 from __future__ import annotations
 

@@ -155,5 +155,5 @@ def _load_scene(path: str) -> SceneGraph:
 
 
 def load_scene(number: int) -> SceneGraph:
-    """A shared VirtualHome scene, loaded once per test session (tests must not mutate it)."""
+    """A shared VirtualHome scene, loaded once per test run (tests must not mutate it)."""
     return _load_scene(str(scene_path(number)))

@@ -34,8 +34,8 @@ def test_tdqn_learns_setup_table_from_rewards_alone(tmp_path):
     # onset and pools 5 seeds. Measured, the mean of the last 4 evaluations of seeds 0-4: at
     # the batch of 64, 0.50 0.60 0.38 0.85 0.28 (mean 0.52); at today's 32, 0.65 0.40 0.00
     # 0.70 0.33 (mean 0.42), where some 3 of the 5 average 0.24: 3 seeds and a bar of 0.25
-    # would fail on another CPU's float path (benchmarks/learning_check.py, docs/speed.md
-    # "Session 31"). A learner that does not learn stays at 0.
+    # would fail on another CPU's float path (benchmarks/learning_check.py,
+    # docs/design/run-time.md). A learner that does not learn stays at 0.
     configs = [RunConfig(task="setup-table", method="tdqn", steps=10_000, eval_every=500,
                          seed=seed, protocol="heldout") for seed in range(5)]
     success = _column(_in_two_processes(configs, tmp_path), "success_rate")

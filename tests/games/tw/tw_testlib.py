@@ -10,7 +10,7 @@ needs_textworld = pytest.mark.skipif(
     TEXTWORLD_MISSING, reason="TextWorld is not installed: pip install 'vias[textworld]'"
 )
 
-# one small task per family: a few games each, so a session generates them in seconds
+# one small task per family: a few games each, so a test run generates them in seconds
 COIN = "tw-coin:3:train=2:test=2"
 TREASURE = "tw-treasure:2:train=1:test=1"
 COOKING = "tw-cooking:1:train=1:test=1"
