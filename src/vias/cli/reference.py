@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import os
 import sys
 import typing
@@ -149,19 +150,21 @@ def _usage(parser: argparse.ArgumentParser) -> str:
 def _argument_row(formatter: argparse.HelpFormatter, action: argparse.Action) -> str:
     invocation = formatter._format_action_invocation(action)
     help_text = formatter._expand_help(action) if action.help else ""
-    if action.default is _UNSET:  # a flag of a config field: its default is the field's
-        field = _config_fields()[action.dest]
+    field = _config_fields().get(action.dest)
+    if action.default is _UNSET and field is not None:  # a config field's flag: its default
         help_text = field.metadata.get("help", "")
-        shown = f"`{_cell(_value(_field_default(field)))}`"
+        shown = _code(_value(_field_default(field)))
     else:
         shown = _cli_default(action)
-    return f"| `{_cell(invocation)}` | {shown} | {_cell(help_text)} |"
+    return f"| {_code(invocation)} | {shown} | {_cell(help_text)} |"
 
 
 def _cli_default(action: argparse.Action) -> str:
     if action.required:
         return "required"
     default = action.default
+    if default is _UNSET:
+        return ""
     if action.dest in MACHINE_DEFAULTS and default is not None:
         return MACHINE_DEFAULTS[action.dest]
     if default is None or default is argparse.SUPPRESS or default == [] or (
@@ -170,9 +173,10 @@ def _cli_default(action: argparse.Action) -> str:
         return ""
     if isinstance(default, (str, Path)) and os.path.isabs(default):
         return "a path of this machine"
-    return f"`{_cell(_value(default))}`"
+    return _code(_value(default))
 
 
+@functools.cache
 def _config_fields() -> dict[str, dataclasses.Field]:
     """Every config field by name, the nested dataclasses' fields flattened (as the flags)."""
     found: dict[str, dataclasses.Field] = {}
@@ -205,7 +209,7 @@ def _dataclass_section(cls) -> list[str]:
         if dataclasses.is_dataclass(default):
             shown = f"see [{type(default).__name__}](#{type(default).__name__.lower()})"
         else:
-            shown = f"`{_cell(_value(default))}`"
+            shown = _code(_value(default))
         lines.append(f"| `{f.name}` | {_type_name(hints[f.name])} | {shown} | "
                      f"{_cell(f.metadata.get('help', ''))} |")
     return [*lines, ""]
@@ -237,11 +241,17 @@ def _value(value) -> str:
 
 def _cell(text: str) -> str:
     """Text for one cell of a Markdown table: one line, its pipes escaped."""
-    return " ".join(str(text).split()).replace("|", "\\|")
+    return _prose(str(text)).replace("|", "\\|")
+
+
+def _code(text: str) -> str:
+    """A code span in one line (mkdocs keeps a pipe inside a code span in its cell)."""
+    return "`" + " ".join(str(text).split()) + "`"
 
 
 def _prose(text: str) -> str:
-    return " ".join(text.split())
+    """One paragraph of Markdown, a `<timestamp>` shown rather than read as HTML."""
+    return " ".join(text.split()).replace("<", "&lt;")
 
 
 def _sentence(text: str) -> str:
