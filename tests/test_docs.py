@@ -29,6 +29,7 @@ SHELL_LANGUAGES = {"", "bash", "sh", "shell", "console", "zsh"}
 FENCE = re.compile(r"^\s*(```+|~~~+)\s*([\w+-]*)")
 NO_TEST = "<!-- no-test -->"
 CHAIN = {"&&", "||", ";", "|", "|&", "&"}
+PREFIXES = {"do", "then", "else", "time", "nohup", "exec"}  # `for ...; do vias ...`
 ENV_ASSIGNMENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*=")
 INLINE_SPAN = re.compile(r"(?<!`)`([^`]+)`(?!`)")
 INLINE_COMMAND = re.compile(r"^vias(\s+--?[a-z][a-z-]*)*\s+[a-z][a-z-]*(\s|$)")
@@ -127,7 +128,7 @@ def _vias_args(line: str) -> list[tuple[str, ...]]:
 
 def _after_program(words: list[str]) -> list[str] | None:
     """What follows `vias` (or `.venv/bin/vias`, `python -m vias`); None if not a vias command."""
-    while words and ENV_ASSIGNMENT.match(words[0]):
+    while words and (ENV_ASSIGNMENT.match(words[0]) or words[0] in PREFIXES):
         words = words[1:]
     if not words:
         return None
@@ -276,7 +277,7 @@ VIAS_CACHE_DIR=$(mktemp -d) vias train --task setup-table \\
 vias train --vas-lamda 0.3 --out runs/y --vas-lam 0.3
 vias sweep --tasks all ... --out runs/
 python -m vias reproduce --quick > out.txt 2>&1
-G="--out runs/g"; vias sweep --seeds $s $G
+G="--out runs/g"; for s in 1 2; do vias sweep --seeds $s $G; done
 ```
 
 ```console
