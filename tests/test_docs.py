@@ -56,37 +56,33 @@ class Command:
 
 def commands_in_markdown(text: str, path: str = "<markdown>") -> list[Command]:
     """The `vias` commands of ``text``'s shell code blocks and inline code spans."""
-    commands: list[Command] = []
-    prose = []  # the text outside code blocks, its line numbers kept
-    for number, lines in _shell_lines(text, prose):
-        for line in lines:
-            commands += [Command(path, number, line, args, False) for args in _vias_args(line)]
-    outside = "\n".join(prose)
-    for match in INLINE_SPAN.finditer(outside):
+    shell_lines, prose = _split_markdown(text)
+    commands = [Command(path, number, line, args, False)
+                for number, line in shell_lines for args in _vias_args(line)]
+    for match in INLINE_SPAN.finditer(prose):
         span = " ".join(match.group(1).split())
         if INLINE_COMMAND.match(span) and "..." not in span:
-            number = outside.count("\n", 0, match.start()) + 1
+            number = prose.count("\n", 0, match.start()) + 1
             commands += [Command(path, number, span, args, True) for args in _vias_args(span)]
     return sorted(commands, key=lambda command: command.line)
 
 
-def _shell_lines(text: str, prose: list[str]):
-    """(line number, [logical line]) of each shell block's lines; fills ``prose``."""
+def _split_markdown(text: str) -> tuple[list[tuple[int, str]], str]:
+    """(line number, logical line) of the shell blocks' lines (continuations joined), and
+    the text outside code blocks (a block's lines left blank, so line numbers hold)."""
+    shell_lines, prose = [], []
     fence = None  # the opening fence while inside a block
     shell = False
     pending, start = "", 0
     for number, line in enumerate(text.splitlines(), start=1):
         match = FENCE.match(line)
+        prose.append(line if fence is None and not match else "")
         if fence is None:
             if match:
                 fence, shell = match.group(1), match.group(2).lower() in SHELL_LANGUAGES
-                prose.append("")
-            else:
-                prose.append(line)
             continue
-        prose.append("")
         if match and match.group(1).startswith(fence) and not match.group(2):
-            fence = None
+            fence, pending = None, ""
             continue
         if not shell:
             continue
@@ -96,8 +92,9 @@ def _shell_lines(text: str, prose: list[str]):
         if stripped.endswith("\\"):
             pending += stripped[:-1] + " "
             continue
-        logical, pending = pending + stripped, ""
-        yield start, [logical]
+        shell_lines.append((start, pending + stripped))
+        pending = ""
+    return shell_lines, "\n".join(prose)
 
 
 def _vias_args(line: str) -> list[tuple[str, ...]]:
