@@ -10,7 +10,8 @@ from vias.cli import UsageError
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "report",
-        help="Figure 2, Table 2, sample efficiency and critic usage of a folder of runs",
+        help="Figure 2, Table 2, sample efficiency, aggregate statistics (rliable) and critic "
+        "usage of a folder of runs",
         description="Write report.md, a self-contained report.html, PNG/SVG figures and "
         "summary.json for the runs under RUNS (sub-folders with their own sweep.json, such "
         "as ablation sweeps, get sections of their own).",
@@ -40,10 +41,10 @@ def run(args) -> int:
     except ReportError as error:
         raise UsageError(str(error)) from None
     if not args.quiet:
-        text = result.efficiency_text()
-        if text:
-            print(text)
-            print()
+        for text in (result.efficiency_text(), result.statistics_text()):
+            if text:
+                print(text)
+                print()
         for section in result.summary["sections"]:
             if section["missing"]:
                 print(f"{section['title']}: {len(section['missing'])} run(s) missing, "

@@ -14,9 +14,11 @@ writes into ``report/``:
   figures; Table 2 (final success of TDQN+VIAS by critic and task, next to the paper's
   numbers, which are marked as the paper's); sample efficiency per task and method (success
   at step 0, steps to 0.5 and 0.9 on the mean curve, normalised area under the curve, final
-  success, steps to 0.9 relative to TDQN's); critic usage (queries, cache hit rate,
-  failures, tokens, cost); the runs the sweeps expected that are missing or unfinished;
-  the commands (from ``sweep.json``); the versions and the machine;
+  success, steps to 0.9 relative to TDQN's); the aggregate statistics across seeds
+  (:mod:`vias.experiments.statistics`, with rliable: IQMs with stratified bootstrap
+  intervals, and probabilities of improvement over TDQN with a verdict each); critic usage
+  (queries, cache hit rate, failures, tokens, cost); the runs the sweeps expected that are
+  missing or unfinished; the commands (from ``sweep.json``); the versions and the machine;
 - ``summary.json``: the same numbers for programs.
 
 A sub-folder holding its own ``sweep.json`` (an ablation sweep run with ``name``, e.g.
@@ -63,6 +65,16 @@ from vias.experiments.curve import (
     save_curve,
 )
 from vias.experiments.grid import is_language_model, safe_name, variant_title
+from vias.experiments.statistics import (
+    METRIC_TITLES,
+    METRICS,
+    NOISE_RULE,
+    Statistics,
+    StatisticsConfig,
+    StatisticsUnavailable,
+    section_statistics,
+    verdict,
+)
 from vias.experiments.sweep import (
     LOG_FILE,
     SWEEP_FILE,
@@ -421,6 +433,86 @@ def sample_efficiency(section: Section) -> Table:
     return Table(headers, rows)
 
 
+def _task_title(task: str | None) -> str:
+    if task is None:
+        return "all tasks"
+    return TASKS[task].title if task in TASKS else task
+
+
+def aggregate_table(statistics: Statistics) -> Table:
+    """The IQM of each score over seeds, with its stratified bootstrap interval."""
+    headers = ["task", "method", "critic", "seeds",
+               *(f"{METRIC_TITLES[m]} IQM [95% CI]" for m in METRICS)]
+    with_variant = any(cell.variant for cell in statistics.cells)
+    if with_variant:
+        headers.insert(3, "variant")
+    rows = []
+    for cell in statistics.cells:
+        row = [_task_title(cell.task), _method_label_of(cell.method), critic_label(cell.critic),
+               str(len(cell.seeds)), *(getattr(cell, m).text() for m in METRICS)]
+        if with_variant:
+            row.insert(3, variant_title(cell.variant) or "—")
+        rows.append(row)
+    return Table(headers, rows)
+
+
+def comparisons_table(statistics: Statistics) -> Table:
+    """P(X > Y) of each comparison, its interval and its verdict, per score."""
+    headers = ["task", "X", "Y", "seeds (X / Y)"]
+    for metric in METRICS:
+        headers += [f"P(X > Y), {METRIC_TITLES[metric]} [95% CI]",
+                    f"{METRIC_TITLES[metric]} verdict"]
+    rows = []
+    for comparison in statistics.comparisons:
+        row = [_task_title(comparison.task), comparison.x, comparison.y,
+               " / ".join(str(len(seeds)) for seeds in comparison.seeds)]
+        for metric in METRICS:
+            probability = getattr(comparison, metric)
+            row += [probability.text(), verdict(probability)]
+        rows.append(row)
+    return Table(headers, rows)
+
+
+def _statistics_blocks(section: Section, config: StatisticsConfig | None
+                       ) -> tuple[list[Block], list[Table], dict[str, Any] | None]:
+    """The report's "Aggregate (rliable)" and "Comparisons" parts, their tables and their
+    numbers for summary.json."""
+    if not section.groups:
+        return [], [], None
+    try:
+        statistics = section_statistics(section.groups, config)
+    except StatisticsUnavailable as error:
+        return ([("h3", "Aggregate (rliable)"), ("p", f"Not computed: {error}.")], [],
+                {"unavailable": str(error)})
+    if not statistics.cells:
+        return [], [], statistics.as_dict()
+    reps = statistics.config.reps
+    aggregate, comparisons = aggregate_table(statistics), comparisons_table(statistics)
+    blocks: list[Block] = [
+        ("h3", "Aggregate (rliable)"),
+        ("p", "Interquartile mean (IQM: the mean of the middle 50% of runs) over seeds of each "
+              "run's normalised AUC (at the evaluation steps its group shares) and of its "
+              "final success, with 95% stratified bootstrap confidence intervals "
+              f"({reps} resamples of the runs, within each task for 'all tasks'; rliable, "
+              "Agarwal et al. 2021). One seed gives no interval."),
+        ("table", aggregate),
+    ]
+    if comparisons.rows:
+        blocks += [
+            ("h3", "Comparisons"),
+            ("p", "P(X > Y): the probability that a run of X scores above a run of Y on the "
+                  "same task (ties count one half), averaged over tasks for 'all tasks', with "
+                  f"its 95% bootstrap interval (X's and Y's runs resampled apart). Verdict, on "
+                  f"the unrounded interval: {NOISE_RULE}. Each method is compared with TDQN, "
+                  "and TDQN+VIAS with TDQN+VIS and TDQN+VAS of the same critic. With few "
+                  "seeds the percentile bootstrap's intervals are too narrow: read their "
+                  "verdicts as indications (see docs/guide/statistics.md)."),
+            ("table", comparisons),
+        ]
+    tables = [aggregate, comparisons] if comparisons.rows else [aggregate]
+    return blocks, tables, statistics.as_dict()
+
+
 def _protocol_text(protocols: Sequence[str]) -> str:
     words = {"paper": "paper protocol (one fixed home per task, test instances from the "
                       "training distribution)",
@@ -594,11 +686,15 @@ class ReportResult:
     figures: list[FigureRef]
     summary: dict[str, Any]
     efficiency: list[Table]
+    statistics: list[Table] = field(default_factory=list)  # the aggregates and comparisons
     damaged: list[DamagedRun] = field(default_factory=list)  # every section's
     readable: int = 0  # run folders that could be read (finished or not)
 
     def efficiency_text(self) -> str:
         return "\n\n".join(text_table(t) for t in self.efficiency)
+
+    def statistics_text(self) -> str:
+        return "\n\n".join(text_table(t) for t in self.statistics)
 
 
 def environment() -> dict[str, str]:
@@ -691,9 +787,11 @@ def write_report(
     keep_data: bool = False,
     command: str | None = None,
     extra_commands: Sequence[str] = (),
+    statistics: StatisticsConfig | None = None,
 ) -> ReportResult:
     """The report of the runs under ``root``, written to ``out``; with ``keep_data`` also a
-    light copy of the runs in ``out/data`` (``out`` must then lie outside ``root``)."""
+    light copy of the runs in ``out/data`` (``out`` must then lie outside ``root``).
+    ``statistics``: the bootstrap's resamples, confidence and seed (defaults otherwise)."""
     root, out = Path(root), Path(out)
     if not root.is_dir():
         raise FileNotFoundError(f"{root} is not a folder of runs")
@@ -709,9 +807,11 @@ def write_report(
                         f" from the run folders under {root}. Success rates are greedy "
                         f"evaluations on the test instances of the {_protocol_text(protocols)}; "
                         "curves are means over seeds with 95% bootstrap confidence bands "
-                        "(seeds resampled)."))
+                        "(seeds resampled); the aggregate statistics and comparisons are "
+                        "rliable's (IQM, stratified bootstrap, probability of improvement)."))
     figures: list[FigureRef] = []
     efficiency: list[Table] = []
+    statistics_tables: list[Table] = []
     summary: dict[str, Any] = {"root": _relative(root, out), "environment": env,
                                "sections": []}
     for section in sections:
@@ -765,6 +865,9 @@ def write_report(
                                 "the same task ('< r' when TDQN never reached 0.9: r uses its "
                                 "last evaluation step)."))
             blocks.append(("table", efficiency_table))
+        statistics_blocks, tables, statistics_summary = _statistics_blocks(section, statistics)
+        blocks.extend(statistics_blocks)
+        statistics_tables.extend(tables)
         curve = _curve_blocks(section, out)
         blocks.extend(curve)
         usage = critic_usage(section)
@@ -800,6 +903,7 @@ def write_report(
             "ablation": section.is_ablation,
             "groups": [_group_summary(g, ratios[id(g)]) for g in section.groups],
             "table2": {"headers": table.headers, "rows": table.rows} if table else None,
+            "statistics": statistics_summary,
             "missing": missing,
             "damaged": [{"path": d.relpath, "problem": d.problem} for d in section.damaged],
             "commands": commands,
@@ -823,6 +927,7 @@ def write_report(
     summary_path = out / "summary.json"
     summary_path.write_text(json.dumps(summary, indent=2, default=str) + "\n", encoding="utf-8")
     return ReportResult(out, markdown, html_path, summary_path, figures, summary, efficiency,
+                        statistics=statistics_tables,
                         damaged=[d for section in sections for d in section.damaged],
                         readable=sum(len(section.all_runs) for section in sections))
 
