@@ -264,3 +264,39 @@ def test_a_mixed_critic_folder_also_gets_the_papers_figure_per_language_model(tm
     svg = (report / "figure2-minilm.svg").read_text()
     assert "TDQN+VAS" in svg and "TDQN+VIAS" in svg and "oracle:0.05" not in svg
     assert "TDQN+RS" not in svg
+
+
+def test_aggregate_and_comparison_tables_with_their_verdicts(tmp_path, tiny, capsys):
+    runs = tmp_path / "runs"
+    levels = {"tdqn": [0.2, 0.3, 0.4], "tdqn-vis": [0.25, 0.3, 0.35],
+              "tdqn-vias": [0.8, 0.9, 1.0], "tdqn-vas": [0.6]}  # VAS: one seed
+    for method, finals in levels.items():
+        critic = None if method == "tdqn" else "oracle"
+        for seed, final in enumerate(finals):
+            fake_run(tiny, runs / f"setup-table/{method}/{critic}/seed{seed}",
+                     [(0, 0.0), (100, final / 2), (200, final)], method=method,
+                     critic=critic, seed=seed, steps=200)
+    result = write_report(runs, tmp_path / "report")
+    markdown = result.markdown.read_text()
+    assert "### Aggregate (rliable)" in markdown and "### Comparisons" in markdown
+    assert "Agarwal et al. 2021" in markdown and "holds 0.5" in markdown  # the rule, stated
+    statistics = result.summary["sections"][0]["statistics"]
+    verdicts = {(c["x"], c["y"]): c["final"]["verdict"] for c in statistics["comparisons"]}
+    assert verdicts == {
+        ("TDQN+VIS [oracle]", "TDQN"): "within noise",
+        ("TDQN+VAS [oracle]", "TDQN"): "no CI (1 seed)",
+        ("TDQN+VIAS [oracle]", "TDQN"): "better",
+        ("TDQN+VIAS [oracle]", "TDQN+VIS [oracle]"): "better",
+        ("TDQN+VIAS [oracle]", "TDQN+VAS [oracle]"): "no CI (1 seed)",
+    }
+    vias = next(c for c in statistics["aggregate"] if c["method"] == "tdqn-vias")
+    assert vias["final"]["value"] == pytest.approx(0.9)
+    assert vias["final"]["low"] <= 0.9 <= vias["final"]["high"]
+    assert re.search(r"\| Setup Table \| TDQN\+VIAS \[oracle\] \| TDQN \| 3 / 3 \| 1\.00 "
+                     r"\[1\.00, 1\.00\] \| better \|", markdown)
+    assert "0.60 (no CI: 1 seed)" in markdown
+    again = write_report(runs, tmp_path / "again")
+    assert again.summary["sections"][0]["statistics"] == statistics  # bit for bit
+    assert main(["report", str(runs), "--out", str(tmp_path / "cli")]) == 0
+    printed = capsys.readouterr().out
+    assert "IQM [95% CI]" in printed and "within noise" in printed
