@@ -502,8 +502,8 @@ def _statistics_blocks(section: Section, config: StatisticsConfig | None
             ("h3", "Comparisons"),
             ("p", "P(X > Y): the probability that a run of X scores above a run of Y on the "
                   "same task (ties count one half), averaged over tasks for 'all tasks', with "
-                  f"its 95% bootstrap interval (X's and Y's runs resampled apart). Verdict, on "
-                  f"the unrounded interval: {NOISE_RULE}. Each method is compared with TDQN, "
+                  f"its 95% bootstrap interval (X's and Y's runs resampled apart). Verdict (read "
+                  f"on the unrounded interval): {NOISE_RULE}. Each method is compared with TDQN, "
                   "and TDQN+VIAS with TDQN+VIS and TDQN+VAS of the same critic. With few "
                   "seeds the percentile bootstrap's intervals are too narrow: read their "
                   "verdicts as indications (see docs/guide/statistics.md)."),

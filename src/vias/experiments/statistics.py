@@ -33,8 +33,8 @@ from vias.experiments.analysis import Aggregate, normalised_auc
 
 METRICS = ("auc", "final")  # the columns of a score array's last axis
 METRIC_TITLES = {"auc": "AUC", "final": "final success"}
-NOISE_RULE = ("within noise: the 95% confidence interval of P(X > Y) holds 0.5; better / "
-              "worse: the whole interval lies above / below 0.5")
+NOISE_RULE = ('"within noise" where the 95% confidence interval of P(X > Y) holds 0.5, '
+              '"better" / "worse" where it lies wholly above / below 0.5')
 
 
 @dataclass(frozen=True)
