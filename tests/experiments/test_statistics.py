@@ -229,4 +229,5 @@ def test_runs_without_a_finite_score_are_left_out(tmp_path, tiny):
     (group,) = group_runs([*runs, unevaluated])
     assert run_scores(group).shape == (2, 2)
     (cell,) = section_statistics([group], FAST).cells
+    assert cell.seeds == [1, 2]  # the seeds of the scores
     assert np.isfinite(cell.auc.value) and cell.auc.low is not None

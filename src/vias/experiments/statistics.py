@@ -161,19 +161,31 @@ def estimates(
 
 
 # -- scores of report groups ---------------------------------------------------------------
-def run_scores(group: Aggregate) -> np.ndarray:
-    """[runs, metrics]: each run's normalised AUC at the group's shared evaluation steps and
-    its final success; runs without a finite score are left out."""
+def _scored_runs(group: Aggregate) -> list[tuple[int, float, float]]:
+    """(seed, AUC, final success) of each run with finite scores: its normalised AUC at the
+    group's shared evaluation steps, its success at its last evaluation."""
     if not len(group.steps):
-        return np.zeros((0, len(METRICS)))
-    rows = []
+        return []
+    scored = []
     for run in group.runs:
         if not len(run.steps):
             continue
-        at_steps = run.success[np.isin(run.steps, group.steps)]
-        rows.append((normalised_auc(group.steps, at_steps), float(run.success[-1])))
-    scores = np.array(rows, dtype=float).reshape(-1, len(METRICS))
-    return scores[np.isfinite(scores).all(axis=1)]
+        auc = normalised_auc(group.steps, run.success[np.isin(run.steps, group.steps)])
+        final = float(run.success[-1])
+        if np.isfinite(auc) and np.isfinite(final):
+            scored.append((run.config.seed, auc, final))
+    return scored
+
+
+def run_scores(group: Aggregate) -> np.ndarray:
+    """[runs, metrics]: the scores of the group's runs (runs without finite ones left out)."""
+    rows = [scores for _, *scores in _scored_runs(group)]
+    return np.array(rows, dtype=float).reshape(-1, len(METRICS))
+
+
+def _seeds(group: Aggregate) -> list[int]:
+    """The seeds of the runs that ``run_scores`` holds."""
+    return [seed for seed, *_ in _scored_runs(group)]
 
 
 GroupKey = tuple[str, str | None, tuple]  # method, critic, variant
@@ -266,10 +278,6 @@ def _by_task(
     per_task = [estimates(statistic, [side[t][:, None] for side in sides], config)[1]
                 for t in range(tasks)]
     return per_task, None
-
-
-def _seeds(group: Aggregate) -> list[int]:
-    return [run.config.seed for run in group.runs if len(run.steps)]
 
 
 def _reference(groups: Sequence[Aggregate], task: str, method: str, critic: str | None,
