@@ -314,30 +314,41 @@ def section_statistics(groups: Sequence[Aggregate],
                        config: StatisticsConfig | None = None) -> Statistics:
     """The aggregate table and the comparisons of a report section's groups."""
     config = config or StatisticsConfig()
-    result = Statistics(config=config)
     scores = {id(g): run_scores(g) for g in groups}
     scored = [g for g in groups if len(scores[id(g)])]
+    return Statistics(_cells(scored, scores, config), _comparisons(scored, scores, config),
+                      config)
+
+
+def _cells(groups: Sequence[Aggregate], scores: dict[int, np.ndarray],
+           config: StatisticsConfig) -> list[Cell]:
+    """One cell per group, in their order, then one per key over its tasks."""
     by_key: dict[GroupKey, list[Aggregate]] = {}
-    for group in scored:
+    for group in groups:
         by_key.setdefault(group_key(group), []).append(group)
-    overall_cells = []
     cell_of: dict[int, Cell] = {}
+    overall_cells = []
     for key, members in by_key.items():
-        per_task, overall = _by_task(iqm_per_task_and_overall, [[scores[id(g)] for g in members]],
-                                     config)
+        per_task, overall = _by_task(iqm_per_task_and_overall,
+                                     [[scores[id(g)] for g in members]], config)
         for group, (auc, final) in zip(members, per_task, strict=True):
             cell_of[id(group)] = Cell(group.task, *key, group.label, _seeds(group), auc, final)
         if overall is not None:
             seeds = sorted({s for g in members for s in _seeds(g)})
             overall_cells.append(Cell(None, *key, members[0].label, seeds, *overall))
-    result.cells = [cell_of[id(g)] for g in scored] + overall_cells
+    return [cell_of[id(g)] for g in groups] + overall_cells
 
-    by_pair: dict[tuple[GroupKey, GroupKey], list[tuple[Aggregate, Aggregate]]] = {}
-    for x, y in comparison_pairs(scored):
-        by_pair.setdefault((group_key(x), group_key(y)), []).append((x, y))
+
+def _comparisons(groups: Sequence[Aggregate], scores: dict[int, np.ndarray],
+                 config: StatisticsConfig) -> list[Comparison]:
+    """One comparison per pair of ``comparison_pairs``, then one per kind of pair (the same
+    two keys) over its tasks."""
+    by_keys: dict[tuple[GroupKey, GroupKey], list[tuple[Aggregate, Aggregate]]] = {}
+    for x, y in comparison_pairs(groups):
+        by_keys.setdefault((group_key(x), group_key(y)), []).append((x, y))
     comparison_of: dict[tuple[int, int], Comparison] = {}
     overall_comparisons = []
-    for pairs in by_pair.values():
+    for pairs in by_keys.values():
         sides = [[scores[id(x)] for x, _ in pairs], [scores[id(y)] for _, y in pairs]]
         per_task, overall = _by_task(improvement_per_task_and_overall, sides, config)
         for (x, y), (auc, final) in zip(pairs, per_task, strict=True):
@@ -348,6 +359,5 @@ def section_statistics(groups: Sequence[Aggregate],
             seeds = tuple(sorted({s for pair in pairs for s in _seeds(pair[k])})
                           for k in (0, 1))
             overall_comparisons.append(Comparison(None, x.label, y.label, seeds, *overall))
-    result.comparisons = [comparison_of[(id(x), id(y))]
-                          for x, y in comparison_pairs(scored)] + overall_comparisons
-    return result
+    in_order = [comparison_of[(id(x), id(y))] for x, y in comparison_pairs(groups)]
+    return in_order + overall_comparisons
