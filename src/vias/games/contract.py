@@ -2,8 +2,10 @@
 
 Anything that implements :class:`TextEnv` trains with ``vias train``: the household
 simulator (``vias.home.env.HouseholdEnv``) and TextWorld games
-(``vias.games.tw.env.TextWorldEnv``) do; a third environment (ScienceWorld, a Jericho game)
-needs an adapter of its own and nothing else (see the README, "Adding a text environment").
+(``vias.games.tw.env.TextWorldEnv``) do; a third environment (ScienceWorld, a Jericho game, one of
+your own) needs an adapter of its own, registered with ``vias.games.register`` (see
+docs/guide/adding-an-environment.md). ``vias.games.checker.check_env`` plays a few
+steps and raises ``ContractError`` naming the first promise an environment breaks.
 
 What an environment promises, in the order a run uses it:
 
@@ -50,12 +52,17 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["ActionValueOracle", "GameError", "ObjectNames", "TextEnv", "conformance_problems"]
+__all__ = ["ActionValueOracle", "ContractError", "GameError", "ObjectNames", "TextEnv",
+           "conformance_problems"]
 
 
 class GameError(ValueError):
     """A game that cannot be played as asked: a missing or corrupt game file, a generator
     that failed, text the tokenizer cannot cover. The message names the file and the fix."""
+
+
+class ContractError(GameError):
+    """An environment that breaks the contract; the message names the broken promise."""
 
 
 @runtime_checkable
