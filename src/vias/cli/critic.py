@@ -6,7 +6,7 @@ import json
 
 from vias.cli import UsageError
 from vias.cli.options import add_protocol_arguments
-from vias.games import GAME_TASK_FORMS, check_task, is_game_task
+from vias.games import GAME_TASK_FORMS, check_task
 from vias.home import TASKS
 
 
@@ -20,7 +20,8 @@ def register(subparsers) -> None:
     parser.add_argument("--critic", required=True, help="critic spec, e.g. minilm, oracle:0.2")
     parser.add_argument("--task", default="setup-table",
                         help=f"one of {', '.join(TASKS)}, or all, or a text game "
-                        f"({', '.join(GAME_TASK_FORMS)}: against its walkthrough oracle)")
+                        f"({', '.join(GAME_TASK_FORMS)}: against its walkthrough oracle), or a "
+                        "registered environment's task (vias tasks --list)")
     parser.add_argument("--states", type=int, default=200, help="states to score (default 200)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--split", choices=("train", "test"), default="test")
@@ -49,13 +50,10 @@ def run(args) -> int:
     curve = load_curve_or_fail(args.curve) if args.curve else None
     tasks = list(TASKS) if args.task == "all" else [args.task]
     for task in tasks:
-        if is_game_task(task):
-            try:
-                check_task(task)
-            except ValueError as error:
-                raise UsageError(str(error)) from None
-        elif task not in TASKS:
-            raise UsageError(f"unknown task {task!r}: use one of {', '.join(TASKS)} or all")
+        try:
+            check_task(task)
+        except ValueError as error:
+            raise UsageError(str(error)) from None
     try:
         critic = make_critic(args.critic, cache_path=args.cache, offline=args.critic_offline,
                              gamma=args.gamma)

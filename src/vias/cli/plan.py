@@ -16,7 +16,8 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("plan", help="print the optimal plan of a task instance")
     parser.add_argument("--task", required=True,
                         help=f"one of {', '.join(TASKS)}, or a text game "
-                        f"({', '.join(GAME_TASK_FORMS)}: its walkthrough)")
+                        f"({', '.join(GAME_TASK_FORMS)}: its walkthrough), or a registered "
+                        "environment's task (its oracle's plan)")
     parser.add_argument("--seed", type=int, default=0, help="instance seed (default 0)")
     parser.add_argument("--split", choices=("train", "test"), default="train")
     add_protocol_arguments(parser)

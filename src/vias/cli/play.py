@@ -14,8 +14,9 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("play", help="play or watch an episode in the terminal")
     parser.add_argument(
         "--task",
-        help=f"one of {', '.join(TASKS)}, or a text game ({', '.join(GAME_TASK_FORMS)}) "
-        "(default with --checkpoint: the task it was trained on)",
+        help=f"one of {', '.join(TASKS)}, a text game ({', '.join(GAME_TASK_FORMS)}) or a "
+        "registered environment's task (vias tasks --list) (default with --checkpoint: the "
+        "task it was trained on)",
     )
     parser.add_argument("--seed", type=int, default=0, help="instance seed (default 0)")
     parser.add_argument("--split", choices=("train", "test"), default="test")

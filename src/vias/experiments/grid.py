@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from vias.agent.config import AgentConfig
-from vias.games import GAME_TASK_FORMS, check_task, is_game_task
+from vias.games import check_task, is_registered_task, task_forms
 from vias.home.tasks import TASKS
 from vias.methods import METHODS, PAPER_METHODS, get_method
 from vias.train.config import RunConfig, ShapingConfig, field_type
@@ -151,16 +151,15 @@ def parse_tasks(value: Any) -> list[str]:
     items = _as_list(value, "tasks")
     if items == ["all"]:
         return list(TASKS)
-    unknown = [t for t in items if t not in TASKS and not is_game_task(t)]
+    unknown = [t for t in items if not is_registered_task(t)]
     if unknown:
-        raise SweepError(f"unknown task(s) {', '.join(unknown)}: use all, {', '.join(TASKS)} "
-                         f"or a text game ({', '.join(GAME_TASK_FORMS)})")
+        raise SweepError(f"unknown task(s) {', '.join(unknown)}: use all, or one of "
+                         f"{', '.join(task_forms())}")
     for task in items:
-        if is_game_task(task):
-            try:
-                check_task(task)
-            except ValueError as error:
-                raise SweepError(str(error)) from None
+        try:
+            check_task(task)
+        except ValueError as error:
+            raise SweepError(str(error)) from None
     if not items:
         raise SweepError("tasks: no task given")
     return list(dict.fromkeys(items))

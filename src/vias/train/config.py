@@ -179,8 +179,8 @@ VIS_FIELDS = tuple(f.name for f in dataclasses.fields(ShapingConfig)
 
 @dataclass
 class RunConfig:
-    task: str = _help(f"task: {', '.join(TASKS)}, or a text game: {', '.join(GAME_TASK_FORMS)}",
-                      default="setup-table")
+    task: str = _help(f"task: {', '.join(TASKS)}, a text game: {', '.join(GAME_TASK_FORMS)}, or "
+                      "a registered environment's (vias tasks --list)", default="setup-table")
     method: str = _help(f"method: {', '.join(METHODS)}", default="tdqn")
     critic: str = _help(
         "critic spec: minilm, oracle[:SIGMA], openai:MODEL, llamacpp[:PATH.gguf], random, "
