@@ -33,7 +33,6 @@ BUILTIN_PACKAGE = "vias"
 PREFIX_ENDINGS = ("-", ":")
 FACTORY_KEYWORDS = ("max_steps", "protocol", "home_seed", "scene")
 DROPPABLE_KEYWORDS = ("protocol", "home_seed")  # the household simulator's; others ignore them
-CHECK_STEPS = 12  # steps of the contract check of a plug-in environment's first build
 
 # The built-in forms (help texts are written at import time, before any plug-in loads);
 # ``task_forms()`` lists every registered one.
@@ -112,7 +111,7 @@ def register(name: str, factory: Callable[..., TextEnv], *,
     ``RegistryError`` naming both.
     """
     key = normalize(name)
-    if not key or key != name.strip().lower() or any(c.isspace() for c in key):
+    if not key or name != name.strip() or any(c.isspace() for c in key):
         raise RegistryError(f"cannot register {name!r}: a task name or prefix is one word")
     if not callable(factory):
         raise RegistryError(f"cannot register {name!r}: its factory {factory!r} is not callable")
@@ -214,14 +213,14 @@ def make_env(task: str, split: str = "train", *, max_steps: int | None = None,
              scene=None, protocol: str = HELDOUT, home_seed: int = 0) -> TextEnv:
     """The environment of ``task`` on ``split``, from its registered factory. The first
     build of a plug-in environment's task in a process is checked against the contract
-    (``vias.games.contract.check_env``, a few steps on an instance of its own)."""
+    (``vias.games.checker.check_env``, a few steps on an instance of its own)."""
     entry = entry_of(task)
     if entry.check is not None:
         entry.check(task)
     keywords = factory_keywords(entry, task, max_steps=max_steps, scene=scene,
                                 protocol=protocol, home_seed=home_seed)
     if not entry.builtin and normalize(task) not in _CHECKED:
-        from vias.games.contract import check_env
+        from vias.games.checker import CHECK_STEPS, check_env
 
         check_env(_build(entry, task, split, keywords), steps=CHECK_STEPS, close=True)
         _CHECKED.add(normalize(task))
