@@ -32,7 +32,6 @@ ENTRY_POINT_GROUP = "vias.envs"
 BUILTIN_PACKAGE = "vias"
 PREFIX_ENDINGS = ("-", ":")
 FACTORY_KEYWORDS = ("max_steps", "protocol", "home_seed", "scene")
-DROPPABLE_KEYWORDS = ("protocol", "home_seed")  # the household simulator's; others ignore them
 
 # The built-in forms (help texts are written at import time, before any plug-in loads);
 # ``task_forms()`` lists every registered one.
