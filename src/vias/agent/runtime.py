@@ -35,6 +35,30 @@ def resolve_device(name: str) -> torch.device:
     return torch.device(name)
 
 
+def device_record(device: torch.device) -> dict[str, str]:
+    """What a run records of the device it ran on: the resolved name, and on a GPU its name
+    and the torch and CUDA versions (nothing for the CPU, whose runs stay as they were)."""
+    if device.type != "cuda":
+        return {}
+    index = device.index if device.index is not None else torch.cuda.current_device()
+    return {"device": f"cuda:{index}", "gpu": torch.cuda.get_device_name(index),
+            "torch": torch.__version__, "cuda": str(torch.version.cuda)}
+
+
+def describe_device(name: str) -> str:
+    """One line that says which device ``name`` gives here and why (ValueError when it
+    cannot run here): ``device: cuda:0 (NVIDIA H100, torch 2.5.1 CUDA 12.4)``."""
+    device = resolve_device(name)
+    if device.type == "cuda":
+        record = device_record(device)
+        return (f"device: {record['device']} ({record['gpu']}, torch {record['torch']} "
+                f"CUDA {record['cuda']})")
+    if name == "cpu":
+        return "device: cpu (as asked; one torch thread per run)"
+    return (f"device: cpu (torch {torch.__version__} sees no CUDA GPU; one torch thread per "
+            "run)")
+
+
 def torch_setup(num_threads: int = 1) -> None:
     """Use ``num_threads`` torch intra-op threads (default 1); call early in a process that trains.
 

@@ -18,8 +18,10 @@ def register(subparsers) -> None:
         "cores). "
         "Without --quick: the paper's Figure 2 grid (3 tasks x 5 methods x 10 seeds x 20000 "
         "steps, 30 evaluation episodes every 1000 steps), with TDQN+VIAS and LLM-greedy "
-        "with oracle:0.05, oracle:0.1 and random beside it, run seed by seed (about 9 "
-        "hours on 2 cores). Reruns skip finished runs and resume interrupted ones.",
+        "with oracle:0.05, oracle:0.1 and random beside it, run seed by seed (about 19 CPU "
+        "hours: 9-10 hours on 2 cores; --dry-run estimates it on this machine). "
+        "--set batch_size=64 gives the committed grid of docs/results/paper exactly. "
+        "Reruns skip finished runs and resume interrupted ones.",
     )
     parser.add_argument("--quick", action="store_true", help="the few-minute version")
     parser.add_argument("--out", help="runs folder (default runs/reproduce-quick with "
@@ -29,6 +31,15 @@ def register(subparsers) -> None:
     parser.add_argument("--protocol", choices=PROTOCOLS, default=PAPER,
                         help="paper (default: one fixed home per task, as the paper) or "
                         "heldout (held-out homes and goal combinations)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="FIELD=VALUE",
+                        help="a RunConfig / AgentConfig / ShapingConfig field for every run "
+                        "(repeatable), e.g. --set batch_size=64")
+    parser.add_argument("--device", help="where the runs' networks run: cpu, cuda, cuda:N or "
+                        "auto (a GPU when torch sees one); default: cpu (AgentConfig.device)")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="list the runs, what a rerun would do with each, their estimated "
+                        "CPU hours on this machine and critic queries; run nothing")
     parser.add_argument("--workers", type=int, help="runs at a time (default: CPU count)")
     parser.add_argument("--backend", choices=("local", "ray"), default="local")
     parser.add_argument("--address", help="ray: cluster address")
@@ -36,34 +47,70 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def run(args) -> int:
-    from vias.cli.sweep import printer
+def overrides_from_args(args) -> dict:
+    """The --set and --device fields, checked as `vias sweep` checks them (UsageError)."""
+    from vias.cli.sweep import parse_assignment, parse_value
+    from vias.experiments.grid import SweepError, flatten_overrides
+
+    overrides = {}
+    for text in args.overrides:
+        name, value = parse_assignment(text)
+        overrides[name] = parse_value(value)
+    if args.device:
+        overrides["device"] = args.device
+    try:
+        return flatten_overrides(overrides)
+    except SweepError as error:
+        raise UsageError(f"--set: {error}") from None
+
+
+def plan_from_args(args):
     from vias.experiments.grid import SweepError
-    from vias.experiments.report import write_report
     from vias.experiments.reproduce import full_plan, quick_plan
-    from vias.experiments.sweep import format_duration, merge_summaries, record_sweep, run_sweep
+
+    overrides = overrides_from_args(args)
+    try:
+        return (quick_plan if args.quick else full_plan)(args.out, args.critic, args.protocol,
+                                                         overrides)
+    except SweepError as error:
+        raise UsageError(str(error)) from None
+
+
+def command_line(args, plan) -> str:
+    """The `vias reproduce` command that runs this plan again."""
+    import shlex
+
+    words = ["vias", "reproduce", *(["--quick"] if args.quick else []), "--out", str(plan.out)]
+    if args.critic != "minilm":
+        words += ["--critic", args.critic]
+    if args.protocol != PAPER:
+        words += ["--protocol", args.protocol]
+    for text in args.overrides:
+        words += ["--set", text]
+    if args.device:
+        words += ["--device", args.device]
+    return shlex.join(words)
+
+
+def run(args) -> int:
+    from vias.cli.sweep import check_device_flag, printer
+    from vias.experiments.report import write_report
+    from vias.experiments.sweep import format_duration, run_sweep
 
     if args.workers is not None and args.workers < 1:
         raise UsageError("--workers must be >= 1")
-    try:
-        plan = (quick_plan if args.quick else full_plan)(args.out, args.critic, args.protocol)
-    except SweepError as error:
-        raise UsageError(str(error)) from None
+    plan = plan_from_args(args)
+    if args.device:
+        check_device_flag(args.device)
+    if args.dry_run:
+        return dry_run(plan, args.workers)
     started = time.perf_counter()
-    slices = plan.slices()
     print(f"reproduce ({plan.description}): {len(plan.runs())} run(s) under {plan.out}",
           flush=True)
-    command = "vias reproduce" + (" --quick" if args.quick else "") + f" --out {plan.out}"
-    if args.critic != "minilm":
-        command += f" --critic {args.critic}"
-    if args.protocol != PAPER:
-        command += f" --protocol {args.protocol}"
-    for part in slices:  # the report knows every run the plan expects from the start
-        record_sweep(plan.out, part, part.expand(), part.command(plan.out))
-    summaries = [run_sweep(part, plan.out, workers=args.workers, backend=args.backend,
-                           address=args.address, progress=printer(args.quiet),
-                           command=part.command(plan.out)) for part in slices]
-    summary = merge_summaries(plan.out, summaries, time.perf_counter() - started)
+    command = command_line(args, plan)
+    summary = run_sweep(plan.parts, plan.out, workers=args.workers, backend=args.backend,
+                        address=args.address, progress=printer(args.quiet),
+                        runs=plan.runs())
     print(summary.line())
     report = write_report(plan.out, plan.out / "report",
                           command=f"vias report {plan.out} --out {plan.out / 'report'}",
@@ -78,3 +125,52 @@ def run(args) -> int:
     print(f"report: {report.html} ({report.markdown}); total "
           f"{format_duration(time.perf_counter() - started)}")
     return 0 if summary.ok else 1
+
+
+def dry_run(plan, workers: int | None) -> int:
+    """Each run's state and estimated CPU cost, then the totals: nothing runs."""
+    import os
+
+    from vias.cli.sweep import STATES, run_state, state_counts_line
+    from vias.experiments import estimate
+    from vias.experiments.grid import is_language_model
+    from vias.experiments.sweep import format_duration
+
+    runs = plan.runs()
+    print(f"reproduce ({plan.description}): {len(runs)} run(s) under {plan.out}", flush=True)
+    states = [run_state(plan.out, run) for run in runs]
+    left_share = {"finished": 0.0, "elsewhere": 0.0, "clash": 0.0, "new": 1.0}
+    shares = [left_share.get(state) for state, _ in states]
+    shares = [1.0 - estimate.done_fraction(plan.out / run.path, run.config)  # to resume
+              if share is None else share for run, share in zip(runs, shares, strict=True)]
+    rates, seconds = None, {}
+    if any(shares):
+        print("calibrating (a short TDQN run of the default agent in this process) ...",
+              flush=True)
+        rates = estimate.calibrate()
+        seconds = estimate.plan_seconds(runs, rates)
+    counts = dict.fromkeys(STATES, 0)
+    left = 0.0
+    queries: dict[str, int] = {}
+    for run, (state, note), share in zip(runs, states, shares, strict=True):
+        counts[state] += 1
+        cost = f"  ~{format_duration(seconds[run.path] * share)} CPU" if share else ""
+        print(f"{state:<9} {run.path}{cost}{note}")
+        if share:
+            left += seconds[run.path] * share
+            if run.critic is not None:
+                asked = round(estimate.critic_queries(run.config) * share)
+                queries[run.critic] = queries.get(run.critic, 0) + asked
+    print(state_counts_line(counts, len(runs), plan.out))
+    if rates is None:
+        print("nothing left to run")
+        return 0
+    cores = max(1, workers or os.cpu_count() or 1)
+    print(f"estimated CPU time left: {left / 3600:.1f} CPU hours, about "
+          f"{format_duration(left / cores)} on {cores} worker(s) (an estimate: {rates.line()} "
+          "measured now, priced per phase by vias.experiments.estimate; load moves it)")
+    for critic, asked in queries.items():
+        kind = "language model" if is_language_model(critic) else "not a language model"
+        print(f"critic {critic} ({kind}): about {asked} queries left (estimated; the cache "
+              "answers those asked before)")
+    return 0

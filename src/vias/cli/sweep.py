@@ -83,38 +83,63 @@ def parse_value(text: str):
 
 def spec_from_args(args):
     """The SweepSpec of the command line (and its --config file): (spec, file path)."""
-    from vias.experiments.grid import SweepError, SweepSpec, read_sweep_file, resolve_config_path
+    parts, path = parts_from_args(args)
+    if len(parts) > 1:
+        raise UsageError(f"{path} holds {len(parts)} sweeps ([[part]] tables)")
+    return parts[0], path
+
+
+def parts_from_args(args):
+    """The sweeps of the command line: one, or one per [[part]] of its --config file, the
+    flags over every part: (sweeps, file path)."""
+    from vias.experiments.grid import (
+        SweepError,
+        part_mappings,
+        read_sweep_file,
+        resolve_config_path,
+        sweep_parts,
+    )
 
     try:
-        data: dict = {}
         path = None
+        mappings: list[dict] = [{}]
         if args.config:
             path = resolve_config_path(args.config)
-            data = read_sweep_file(path)
-        for key in ("tasks", "methods", "critics", "seeds", "steps", "baselines", "name"):
-            value = getattr(args, key)
-            if value is not None:
-                data[key] = value
-        if args.overrides or args.protocol or args.device:
-            overrides = dict(data.get("overrides") or {})
-            for text in args.overrides:
-                name, value = parse_assignment(text)
-                overrides[name] = parse_value(value)
-            if args.protocol:
-                overrides["protocol"] = args.protocol
-            if args.device:
-                overrides["device"] = args.device
-            data["overrides"] = overrides
-        if args.vary:
-            vary = dict(data.get("vary") or {})
-            for text in args.vary:
-                name, value = parse_assignment(text)
-                vary[name] = [parse_value(v.strip()) for v in value.split(",") if v.strip()]
-            data["vary"] = vary
-        spec = SweepSpec.from_dict(data)
+            mappings = part_mappings(read_sweep_file(path))
+        mappings = [apply_flags(args, data) for data in mappings]
+        name = args.name if args.name is not None else mappings[0].get("name")
+        for data in mappings:  # the name is the top level's: every part runs into one folder
+            data.pop("name", None)
+        parts = sweep_parts({"part": mappings, **({"name": name} if name else {})})
     except SweepError as error:
         raise UsageError(str(error)) from None
-    return spec, path
+    return parts, path
+
+
+def apply_flags(args, data: dict) -> dict:
+    """A sweep mapping with the command line's grid flags over it."""
+    data = dict(data)
+    for key in ("tasks", "methods", "critics", "seeds", "steps", "baselines"):
+        value = getattr(args, key)
+        if value is not None:
+            data[key] = value
+    if args.overrides or args.protocol or args.device:
+        overrides = dict(data.get("overrides") or {})
+        for text in args.overrides:
+            name, value = parse_assignment(text)
+            overrides[name] = parse_value(value)
+        if args.protocol:
+            overrides["protocol"] = args.protocol
+        if args.device:
+            overrides["device"] = args.device
+        data["overrides"] = overrides
+    if args.vary:
+        vary = dict(data.get("vary") or {})
+        for text in args.vary:
+            name, value = parse_assignment(text)
+            vary[name] = [parse_value(v.strip()) for v in value.split(",") if v.strip()]
+        data["vary"] = vary
+    return data
 
 
 def printer(quiet: bool):
@@ -127,7 +152,7 @@ def printer(quiet: bool):
 
 
 def run_command(args) -> int:
-    from vias.experiments.grid import shipped_configs
+    from vias.experiments.grid import expand_parts, shipped_configs
     from vias.experiments.sweep import run_sweep, sweep_root
 
     if args.list_configs:
@@ -139,17 +164,12 @@ def run_command(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise UsageError("--workers must be >= 1")
     if args.device:
-        from vias.agent.runtime import resolve_device
-
-        try:
-            resolve_device(args.device)
-        except ValueError as error:
-            raise UsageError(f"--device: {error}") from None
-    spec, path = spec_from_args(args)
-    runs = spec.expand()
-    root = sweep_root(spec, args.out)
+        check_device_flag(args.device, quiet=args.quiet)
+    parts, path = parts_from_args(args)
+    runs = expand_parts(parts)
+    root = sweep_root(parts[0], args.out)
     if args.dry_run:
-        return _dry_run(spec, runs, root)
+        return _dry_run(parts, runs, root)
     if args.backend == "ray":
         from vias.experiments.sweep import import_ray
 
@@ -160,13 +180,12 @@ def run_command(args) -> int:
     if not args.quiet:
         print(f"sweep: {len(runs)} run(s) under {root} ({args.backend})", flush=True)
     summary = run_sweep(
-        spec,
+        parts,
         args.out,
         workers=args.workers,
         backend=args.backend,
         address=args.address,
         progress=printer(args.quiet),
-        command=spec.command(args.out),
         config_file=str(path) if path else None,
     )
     print(summary.line())
@@ -177,29 +196,55 @@ def run_command(args) -> int:
     return 0 if summary.ok else 1
 
 
-def _dry_run(spec, runs, root) -> int:
+def check_device_flag(device: str, quiet: bool = False) -> None:
+    """Refuse a --device that cannot run here; else say which device it is and why."""
+    from vias.agent.runtime import describe_device
+
+    try:
+        line = describe_device(device)
+    except ValueError as error:
+        raise UsageError(f"--device: {error}") from None
+    if not quiet:
+        print(line, flush=True)
+
+
+def run_state(root, run) -> tuple[str, str]:
+    """What a sweep would do with ``run`` under ``root``: (finished / elsewhere / resume /
+    new / clash, a note)."""
     from vias.train.folder import RunFolder, RunFolderError
 
-    counts = {"finished": 0, "elsewhere": 0, "resume": 0, "new": 0, "clash": 0}
-    for run in runs:
-        folder = RunFolder(root / run.path)
-        clash = None
-        if folder.config_path.is_file():  # what the sweep's triage fails: a changed config
-            try:
-                folder.prepare(run.config)  # writes nothing where config.json exists
-            except RunFolderError as error:
-                clash = str(error)
-        holder = None if clash or folder.finished else folder.holder()
-        state = ("clash" if clash else "finished" if folder.finished else
-                 "elsewhere" if holder else "resume" if folder.has_checkpoint else "new")
-        counts[state] += 1
-        note = (f"  ({clash})" if clash else
-                f"  (running elsewhere, pid {holder[0]})" if holder else "")
-        print(f"{state:<9} {run.path}{note}")
+    folder = RunFolder(root / run.path)
+    if folder.config_path.is_file():  # what the sweep's triage fails: a changed config
+        try:
+            folder.prepare(run.config)  # writes nothing where config.json exists
+        except RunFolderError as error:
+            return "clash", f"  ({error})"
+    if folder.finished:
+        return "finished", ""
+    holder = folder.holder()
+    if holder:
+        return "elsewhere", f"  (running elsewhere, pid {holder[0]})"
+    return ("resume" if folder.has_checkpoint else "new"), ""
+
+
+def state_counts_line(counts: dict[str, int], total: int, root) -> str:
     elsewhere = f"{counts['elsewhere']} running elsewhere, " if counts["elsewhere"] else ""
     clashes = (f", {counts['clash']} with another config (the sweep fails them)"
                if counts["clash"] else "")
-    print(f"{len(runs)} run(s) under {root}: {counts['finished']} finished, {elsewhere}"
-          f"{counts['resume']} to resume, {counts['new']} to start{clashes}")
-    print(spec.command(root if not spec.name else root.parent))
+    return (f"{total} run(s) under {root}: {counts['finished']} finished, {elsewhere}"
+            f"{counts['resume']} to resume, {counts['new']} to start{clashes}")
+
+
+STATES = ("finished", "elsewhere", "resume", "new", "clash")
+
+
+def _dry_run(parts, runs, root) -> int:
+    counts = dict.fromkeys(STATES, 0)
+    for run in runs:
+        state, note = run_state(root, run)
+        counts[state] += 1
+        print(f"{state:<9} {run.path}{note}")
+    print(state_counts_line(counts, len(runs), root))
+    for part in parts:
+        print(part.command(root if not part.name else root.parent))
     return 0

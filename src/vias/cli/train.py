@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vias.agent.runtime import resolve_device
+from vias.agent.runtime import describe_device
 from vias.cli import UsageError
 from vias.cli.options import add_dataclass_arguments, dataclass_from_args
 from vias.train.config import RunConfig
@@ -41,9 +41,11 @@ def config_from_args(args) -> RunConfig:
     try:
         config = dataclass_from_args(RunConfig, args, base)
         config.validate()
-        resolve_device(config.agent.device)  # --device cuda where torch sees no GPU
+        device_line = describe_device(config.agent.device)  # --device cuda without a GPU fails
     except (ValueError, TypeError) as error:
         raise UsageError(str(error)) from None
+    if config.agent.device != "cpu" and not args.quiet:
+        print(device_line, flush=True)
     return config
 
 

@@ -14,6 +14,19 @@ A sweep is given by flags or by a TOML / YAML file with these keys::
     [vary]                        # optional: one run per value (several keys: every combination)
     vas_lambda = [0.0, 0.3, 1.0]
 
+A grid of several sweeps into one folder (other methods with other critics) gives each its
+own ``[[part]]`` table: a part's keys replace the top-level ones (``overrides`` are merged,
+the part's winning), and the parts run as one job, seed-major across the parts::
+
+    tasks = "all"
+    seeds = "0-9"
+    [[part]]
+    methods = ["paper", "llm-greedy"]
+    critics = ["minilm"]
+    [[part]]
+    methods = ["tdqn-vias", "llm-greedy"]
+    critics = ["oracle:0.05", "random"]
+
 Run folders, relative to the sweep's root (OUT, or OUT/<name>)::
 
     [<variant>/]<task>/<method>/<critic>/seed<N>
@@ -47,6 +60,7 @@ NO_CRITIC = "none"
 BASELINE = "baseline"
 FILE_KEYS = ("name", "tasks", "methods", "baselines", "critics", "seeds", "steps", "overrides",
              "vary")
+PART_KEY = "part"  # a file's [[part]] tables: several sweeps into one folder
 AXES = ("task", "method", "critic", "seed", "steps")  # set by the grid, not by overrides
 _NONE_WORDS = ("auto", "none", "default", "null", "")
 _SAFE = re.compile(r"[^A-Za-z0-9._-]+")
@@ -454,6 +468,23 @@ class SweepSpec:
         return runs
 
 
+def expand_parts(parts: Sequence[SweepSpec]) -> list[RunSpec]:
+    """Every run of several sweeps into one folder, seed-major across the parts (seed 0 of
+    every part first: a grid stopped after some hours holds whole seeds); a run that two
+    parts share is run once."""
+    seen: dict[str, RunSpec] = {}
+    expanded = [part.expand() for part in parts]
+    for seed in sorted({seed for part in parts for seed in part.seeds}):
+        for runs in expanded:
+            for run in runs:
+                if run.seed != seed:
+                    continue
+                if run.path in seen and seen[run.path].config.identity() != run.config.identity():
+                    raise SweepError(f"two parts of the grid give {run.path} different configs")
+                seen.setdefault(run.path, run)
+    return list(seen.values())
+
+
 def _steps(value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int | str):
         raise SweepError(f"steps: expected a whole number, got {value!r}")
@@ -536,11 +567,54 @@ def read_sweep_file(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def load_sweep_file(path: str | Path) -> SweepSpec:
+def part_mappings(data: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The sweep mapping of each ``[[part]]`` of a file's mapping (the mapping itself when it
+    has no parts): the part's keys over the top-level ones, ``overrides`` merged."""
+    if PART_KEY not in data:
+        return [dict(data)]
+    parts = data[PART_KEY]
+    if (not isinstance(parts, list) or not parts
+            or not all(isinstance(part, Mapping) for part in parts)):
+        raise SweepError(f"{PART_KEY}: expected a list of tables ([[{PART_KEY}]] in TOML)")
+    shared = {key: value for key, value in data.items() if key != PART_KEY}
+    mappings = []
+    for number, part in enumerate(parts, 1):
+        if "name" in part:
+            raise SweepError(f"{PART_KEY} {number}: name belongs at the top level (every part "
+                             "runs into the same folder)")
+        merged = {**shared, **part}
+        if "overrides" in shared or "overrides" in part:
+            merged["overrides"] = {**(shared.get("overrides") or {}),
+                                   **(part.get("overrides") or {})}
+        mappings.append(merged)
+    return mappings
+
+
+def sweep_parts(data: Mapping[str, Any]) -> list[SweepSpec]:
+    """The sweeps of a file's mapping, one per ``[[part]]`` (checked to share no folder with
+    another config)."""
+    parts = [SweepSpec.from_dict(mapping) for mapping in part_mappings(data)]
+    expand_parts(parts)
+    return parts
+
+
+def _in_file(path: str | Path, error: SweepError) -> SweepError:
+    message = str(error)
+    return SweepError(message if message.startswith(str(path)) else f"{path}: {message}")
+
+
+def load_sweep_parts(path: str | Path) -> list[SweepSpec]:
+    """The sweeps of a file: one, or one per ``[[part]]``."""
     try:
-        return SweepSpec.from_dict(read_sweep_file(path))
+        return sweep_parts(read_sweep_file(path))
     except SweepError as error:
-        message = str(error)
-        if not message.startswith(str(path)):
-            message = f"{path}: {message}"
-        raise SweepError(message) from None
+        raise _in_file(path, error) from None
+
+
+def load_sweep_file(path: str | Path) -> SweepSpec:
+    """The sweep of a file of one sweep (a file of several parts: ``load_sweep_parts``)."""
+    parts = load_sweep_parts(path)
+    if len(parts) > 1:
+        raise SweepError(f"{path}: holds {len(parts)} sweeps ([[{PART_KEY}]]); read it with "
+                         "load_sweep_parts")
+    return parts[0]

@@ -12,18 +12,23 @@
 
 Both run the paper's protocol (one fixed home per task) unless told ``heldout``.
 
+Both take ``overrides`` (``vias reproduce --set FIELD=VALUE``) over their own settings: the
+full plan with ``batch_size=64`` is the committed grid of docs/results/paper exactly (the
+shipped config ``paper-grid``).
+
 Both are ordinary sweeps (rerunning skips finished runs and resumes interrupted ones),
-run seed by seed (every part of seed 0, then of seed 1, ...), so a grid stopped after some
-hours holds whole seeds; the report goes to ``<out>/report``.
+run as one job seed by seed (every part of seed 0, then of seed 1, ...), so a grid stopped
+after some hours holds whole seeds; the report goes to ``<out>/report``.
 """
 
 from __future__ import annotations
 
-import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from vias.experiments.grid import SweepSpec
+from vias.experiments.grid import RunSpec, SweepSpec, expand_parts
 from vias.home.tasks import PAPER
 from vias.methods import PAPER_METHODS
 
@@ -51,19 +56,13 @@ class Plan:
     out: Path
     description: str
 
-    def slices(self) -> list[SweepSpec]:
-        """Every part cut seed by seed, seed-major: seed 0 of every part, then seed 1, ..."""
-        seeds = sorted({seed for part in self.parts for seed in part.seeds})
-        return [dataclasses.replace(part, seeds=[seed])
-                for seed in seeds for part in self.parts if seed in part.seeds]
-
-    def runs(self) -> list:
-        """Every run of the plan, in the order it is run."""
-        return [run for part in self.slices() for run in part.expand()]
+    def runs(self) -> list[RunSpec]:
+        """Every run of the plan, in the order it is run: seed 0 of every part, then seed 1..."""
+        return expand_parts(self.parts)
 
 
 def quick_plan(out: str | Path | None = None, critic: str = "minilm",
-               protocol: str = PAPER) -> Plan:
+               protocol: str = PAPER, overrides: Mapping[str, Any] | None = None) -> Plan:
     critics = [critic] if critic == QUICK_ORACLE else [critic, QUICK_ORACLE]
     spec = SweepSpec.create(
         tasks="setup-table",
@@ -71,7 +70,7 @@ def quick_plan(out: str | Path | None = None, critic: str = "minilm",
         critics=critics,
         seeds="0-2",
         steps=QUICK_STEPS,
-        overrides={**QUICK_OVERRIDES, "protocol": protocol},
+        overrides={**QUICK_OVERRIDES, "protocol": protocol, **(overrides or {})},
     )
     return Plan([spec], Path(out or QUICK_OUT),
                 f"quick: TDQN vs TDQN+VIAS on Setup Table ({protocol} protocol), 3 seeds x "
@@ -81,8 +80,9 @@ def quick_plan(out: str | Path | None = None, critic: str = "minilm",
 
 
 def full_plan(out: str | Path | None = None, critic: str = "minilm",
-              protocol: str = PAPER) -> Plan:
-    overrides = {"eval_every": 1000, "eval_episodes": 30, "protocol": protocol}
+              protocol: str = PAPER, overrides: Mapping[str, Any] | None = None) -> Plan:
+    overrides = {"eval_every": 1000, "eval_episodes": 30, "protocol": protocol,
+                 **(overrides or {})}
     paper = SweepSpec.create(tasks="all", methods=[*PAPER_METHODS, "llm-greedy"],
                              critics=critic, seeds="0-9", steps=FULL_STEPS, overrides=overrides)
     references = [c for c in FULL_REFERENCE_CRITICS if c != critic]

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from vias.experiments.grid import RunSpec, SweepSpec
+from vias.experiments.grid import RunSpec, SweepSpec, expand_parts
 
 if TYPE_CHECKING:
     from vias.train.folder import RunFolder
@@ -226,7 +226,7 @@ def sweep_root(spec: SweepSpec, out: str | Path) -> Path:
 
 
 def run_sweep(
-    spec: SweepSpec,
+    spec: SweepSpec | Sequence[SweepSpec],
     out: str | Path,
     *,
     workers: int | None = None,
@@ -237,14 +237,22 @@ def run_sweep(
     config_file: str | None = None,
     runs: Sequence[RunSpec] | None = None,
 ) -> SweepSummary:
-    """Run every unfinished run of ``spec`` (or the given subset ``runs``) under ``out``."""
+    """Run every unfinished run of ``spec`` (or the given subset ``runs``) under ``out``.
+
+    ``spec`` may be several sweeps into one folder (a file's ``[[part]]`` tables, a plan of
+    ``vias reproduce``): they run as one job, seed-major across the parts, with one count
+    and one ETA, and each is recorded in ``sweep.json``."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}: use {' or '.join(BACKENDS)}")
     started = time.perf_counter()
-    root = sweep_root(spec, out)
-    runs = list(spec.expand() if runs is None else runs)
+    parts = [spec] if isinstance(spec, SweepSpec) else list(spec)
+    root = sweep_root(parts[0], out)
+    runs = list(expand_parts(parts) if runs is None else runs)
+    chosen = {run.path for run in runs}
     root.mkdir(parents=True, exist_ok=True)
-    record_sweep(root, spec, runs, command or spec.command(out), config_file)
+    for part in parts:  # the report knows every run of the job from the start
+        part_runs = [run for run in part.expand() if run.path in chosen]
+        record_sweep(root, part, part_runs, command or part.command(out), config_file)
     scheduler = _Scheduler(root, runs, progress)
     scheduler.triage()
     if scheduler.queue:

@@ -34,6 +34,7 @@ from vias.agent.learner import CriticPairWeights
 from vias.agent.policy import linear_schedule
 from vias.agent.replay.init_buffer import InitBuffer
 from vias.agent.replay.n_step import NStepFolder
+from vias.agent.runtime import device_record
 from vias.agent.tokenizer import FILLER_WORDS
 from vias.critics.base import rating_from_values
 from vias.methods import evidence, get_method
@@ -154,9 +155,11 @@ class Trainer:
         finally:
             self.writer.close()
         critic_stats = self._critic_stats()
+        device = device_record(self.learner.device)  # empty on the CPU: its results unchanged
         folder.write_json(
             folder.result_path,
             {
+                **({"device": device} if device else {}),
                 "steps": self.step,
                 "episodes": self.episodes,
                 "final": self.rows[-1],
