@@ -25,7 +25,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from vias.experiments.grid import SweepError, load_sweep_file, parse_seeds
+from vias.experiments.grid import SweepError, expand_parts, load_sweep_parts, parse_seeds
 from vias.experiments.reproduce import full_plan
 
 
@@ -42,7 +42,8 @@ def main(argv: list[str] | None = None) -> int:
     seeds = set(parse_seeds(args.seeds))
 
     try:
-        planned = load_sweep_file(args.config).expand() if args.config else full_plan().runs()
+        planned = (expand_parts(load_sweep_parts(args.config)) if args.config
+                   else full_plan().runs())
     except SweepError as error:
         parser.error(str(error))
     runs = [run for run in planned if run.config.seed in seeds]

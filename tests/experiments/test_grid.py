@@ -7,14 +7,16 @@ import shlex
 import pytest
 
 from vias.agent.config import AgentConfig
-from vias.cli import build_parser
-from vias.cli.sweep import spec_from_args
+from vias.cli import UsageError, build_parser
+from vias.cli.sweep import parts_from_args, spec_from_args
 from vias.experiments.grid import (
     SweepError,
     SweepSpec,
     critic_folder,
+    expand_parts,
     format_seeds,
     load_sweep_file,
+    load_sweep_parts,
     parse_seeds,
     shipped_configs,
 )
@@ -242,3 +244,69 @@ def test_sweep_protocol_flag_sets_every_run():
     args = build_parser().parse_args(["sweep", "--config", "paper-figure2", "--out", "x"])
     spec, _ = spec_from_args(args)
     assert {r.config.protocol for r in spec.expand()} == {"paper"}
+
+
+PARTS_TOML = """\
+name = "two-parts"
+tasks = "setup-table"
+seeds = "0-1"
+steps = 500
+[overrides]
+eval_every = 100
+hidden_size = 32
+[[part]]
+methods = ["tdqn", "tdqn-vias"]
+critics = ["minilm"]
+[[part]]
+methods = ["tdqn-vias"]
+critics = ["oracle:0.1"]
+[part.overrides]
+eval_every = 50
+"""
+
+
+def test_a_file_of_parts_is_several_sweeps_into_one_folder(tmp_path):
+    (tmp_path / "parts.toml").write_text(PARTS_TOML)
+    first, second = load_sweep_parts(tmp_path / "parts.toml")
+    assert first.name == second.name == "two-parts"
+    assert first.methods == ["tdqn", "tdqn-vias"] and second.critics == ["oracle:0.1"]
+    # a part's overrides are merged over the shared ones, the part's winning
+    assert first.overrides == {"eval_every": 100, "hidden_size": 32}
+    assert second.overrides == {"eval_every": 50, "hidden_size": 32}
+    runs = expand_parts([first, second])
+    assert [run.seed for run in runs] == [0, 0, 0, 1, 1, 1]  # seed-major across the parts
+    assert {run.path: run.config.eval_every for run in runs if run.seed == 0} == {
+        "setup-table/tdqn/none/seed0": 100, "setup-table/tdqn-vias/minilm/seed0": 100,
+        "setup-table/tdqn-vias/oracle-0.1/seed0": 50}
+    with pytest.raises(SweepError, match="holds 2 sweeps"):
+        load_sweep_file(tmp_path / "parts.toml")
+
+
+def test_parts_that_share_a_run_run_it_once_and_clashing_ones_are_refused(tmp_path):
+    same = SweepSpec.create(tasks="setup-table", methods="tdqn", seeds="0", steps=100)
+    both = SweepSpec.create(tasks="setup-table", methods="tdqn,tdqn-vas", seeds="0", steps=100)
+    assert [run.path for run in expand_parts([same, both])] == [
+        "setup-table/tdqn/none/seed0", "setup-table/tdqn-vas/minilm/seed0"]
+    longer = SweepSpec.create(tasks="setup-table", methods="tdqn", seeds="0", steps=200)
+    with pytest.raises(SweepError, match="different configs"):
+        expand_parts([same, longer])
+    (tmp_path / "named.toml").write_text('[[part]]\nname = "x"\nmethods = ["tdqn"]\n')
+    with pytest.raises(SweepError, match="name belongs at the top level"):
+        load_sweep_parts(tmp_path / "named.toml")
+    (tmp_path / "flat.toml").write_text('part = "tdqn"\n')
+    with pytest.raises(SweepError, match=r"\[\[part\]\]"):
+        load_sweep_parts(tmp_path / "flat.toml")
+
+
+def test_flags_override_every_part(tmp_path):
+    (tmp_path / "parts.toml").write_text(PARTS_TOML)
+    args = build_parser().parse_args(["sweep", "--config", str(tmp_path / "parts.toml"),
+                                      "--seeds", "3", "--set", "eval_every=20",
+                                      "--out", str(tmp_path)])
+    parts, path = parts_from_args(args)
+    assert path == tmp_path / "parts.toml" and len(parts) == 2
+    assert {run.seed for run in expand_parts(parts)} == {3}
+    assert {run.config.eval_every for run in expand_parts(parts)} == {20}
+    assert {part.name for part in parts} == {"two-parts"}
+    with pytest.raises(UsageError, match="2 sweeps"):
+        spec_from_args(args)

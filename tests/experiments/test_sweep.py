@@ -271,3 +271,23 @@ def test_a_run_left_to_another_sweep_counts_as_finished_once_it_is(tmp_path):
     assert (status.elsewhere, status.skipped, status.done) == (0, 1, 1)
     assert status.line().startswith("2/2 done (1 skipped)")
     assert scheduler.summary.elsewhere == {} and scheduler.summary.skipped == [taken.path]
+
+
+def test_several_parts_run_as_one_job_with_one_count(tmp_path, tiny):
+    overrides = tiny_overrides(tiny, eval_every=40)
+    learners = SweepSpec.create(tasks="setup-table", methods="tdqn", seeds="0-1", steps=40,
+                                overrides=overrides)
+    references = SweepSpec.create(tasks="setup-table", methods="llm-greedy", critics="oracle",
+                                  seeds="0-1", steps=40, overrides=overrides)
+    events = []
+    summary = run_sweep([learners, references], tmp_path, workers=1, progress=events.append)
+    assert summary.ok and len(summary.done) == summary.total == 4
+    assert {event.status.total for event in events} == {4}  # one count over both parts
+    finished = [event.status.done for event in events if event.kind == "done"]
+    assert finished == [1, 2, 3, 4]
+    started = [event.run.seed for event in events if event.kind == "start"]
+    assert started == [0, 0, 1, 1]  # seed-major across the parts
+    record = read_sweep_record(tmp_path)
+    assert [sweep["grid"] for sweep in record["sweeps"]] == [learners.to_dict(),
+                                                            references.to_dict()]
+    assert {run["path"] for run in expected_runs(tmp_path)} == set(summary.done)
