@@ -101,7 +101,7 @@ def run(args) -> int:
         raise UsageError("--workers must be >= 1")
     plan = plan_from_args(args)
     if args.device:
-        check_device_flag(args.device)
+        check_device_flag(args.device, quiet=args.quiet)
     if args.dry_run:
         return dry_run(plan, args.workers)
     started = time.perf_counter()

@@ -12,9 +12,12 @@ EPILOG = """\
 examples:
   vias sweep --tasks all --methods paper --critics minilm --seeds 0-9 --steps 20000 --out runs/
   vias sweep --config ablation-beta --out runs/          # a shipped config: runs/ablation-beta/
+  vias sweep --config paper-grid --out runs/             # docs/results/paper's grid, exactly
   vias sweep --config my-sweep.yaml --out runs/ --backend ray --address auto
 
 Run folders: OUT/[NAME/][VARIANT/]TASK/METHOD/CRITIC/seedN (CRITIC 'none' for TDQN).
+A config file of several [[part]] tables (e.g. paper-grid) is several sweeps into one
+folder, run as one job seed by seed; the flags apply to every part.
 A rerun skips finished runs and resumes interrupted ones; runs that another process is
 training (a second sweep, a `vias train`) are skipped as running elsewhere. The resolved
 grid goes to OUT/[NAME/]sweep.json, one line per finished or failed run to sweep-log.jsonl.
