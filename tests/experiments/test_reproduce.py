@@ -118,12 +118,13 @@ def test_dry_run_lists_states_cpu_hours_and_queries(tmp_path, monkeypatch, capsy
         folder = RunFolder(plan.out / run.path)
         folder.prepare(run.config)
         folder.write_metrics([{"step": 0}, {"step": rows}])
-    RunFolder(plan.out / finished.path).write_json(RunFolder(plan.out / finished.path)
-                                                  .result_path, {})
+    done = RunFolder(plan.out / finished.path)
+    done.write_json(done.result_path, {"cpu_seconds": {"acting": 3000.0, "td_updates": 600.0}})
     RunFolder(plan.out / resumable.path).checkpoint_path.write_bytes(b"")
     assert main(["reproduce", "--quick", "--dry-run"]) == 0
     printed = capsys.readouterr().out
-    assert f"finished  {finished.path}\n" in printed
+    assert f"finished  {finished.path}  ran 1h00m CPU\n" in printed
+    assert "the finished runs took 1.0 CPU hours" in printed
     seconds = estimate.plan_seconds(plan.runs(), estimate.calibrate())
     half = format_duration(seconds[resumable.path] / 2)  # what its last evaluation left
     assert f"resume    {resumable.path}  ~{half} CPU" in printed

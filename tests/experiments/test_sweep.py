@@ -291,3 +291,18 @@ def test_several_parts_run_as_one_job_with_one_count(tmp_path, tiny):
     assert [sweep["grid"] for sweep in record["sweeps"]] == [learners.to_dict(),
                                                             references.to_dict()]
     assert {run["path"] for run in expected_runs(tmp_path)} == set(summary.done)
+
+
+def test_cli_dry_run_of_a_file_of_parts(tmp_path, capsys):
+    (tmp_path / "parts.toml").write_text(
+        'tasks = "setup-table"\nseeds = "0-1"\nsteps = 100\n'
+        '[[part]]\nmethods = ["tdqn"]\n'
+        '[[part]]\nmethods = ["tdqn-vias"]\ncritics = ["oracle:0.1"]\n')
+    out = tmp_path / "runs"
+    assert main(["sweep", "--config", str(tmp_path / "parts.toml"), "--dry-run",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "4 run(s) under" in printed and "4 to start" in printed
+    assert printed.count("\nvias sweep ") == 2  # each part's own command
+    assert "new       setup-table/tdqn-vias/oracle-0.1/seed1" in printed
+    assert not out.exists()

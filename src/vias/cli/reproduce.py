@@ -150,11 +150,14 @@ def dry_run(plan, workers: int | None) -> int:
         rates = estimate.calibrate()
         seconds = estimate.plan_seconds(runs, rates)
     counts = dict.fromkeys(STATES, 0)
-    left = 0.0
+    left = ran = 0.0
     queries: dict[str, int] = {}
     for run, (state, note), share in zip(runs, states, shares, strict=True):
         counts[state] += 1
         cost = f"  ~{format_duration(seconds[run.path] * share)} CPU" if share else ""
+        if state == "finished" and (spent := estimate.recorded_seconds(plan.out / run.path)):
+            ran += spent
+            cost = f"  ran {format_duration(spent)} CPU"
         print(f"{state:<9} {run.path}{cost}{note}")
         if share:
             left += seconds[run.path] * share
@@ -162,6 +165,8 @@ def dry_run(plan, workers: int | None) -> int:
                 asked = round(estimate.critic_queries(run.config) * share)
                 queries[run.critic] = queries.get(run.critic, 0) + asked
     print(state_counts_line(counts, len(runs), plan.out))
+    if ran:
+        print(f"the finished runs took {ran / 3600:.1f} CPU hours (their result.json)")
     if rates is None:
         print("nothing left to run")
         return 0

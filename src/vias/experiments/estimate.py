@@ -2,6 +2,7 @@
 
     rates = calibrate()                      # a few seconds of the default agent, here, now
     seconds = plan_seconds(runs, rates)      # {run path: estimated CPU seconds}
+    recorded_seconds("runs/x/setup-table/tdqn/none/seed0")   # what a finished run took
 
 The CPU model has two rates measured in this process by ``calibrate``: the CPU seconds of
 one training step (the behaviour policy's choice and the environment's step) and of one
@@ -153,3 +154,15 @@ def done_fraction(folder, config: RunConfig) -> float:
         return min(1.0, int(float(rows[-1]["step"])) / config.steps)
     except (KeyError, ValueError):
         return 0.0
+
+
+def recorded_seconds(folder) -> float | None:
+    """The CPU seconds a finished run recorded in its result.json (None where it did not)."""
+    import json
+    from pathlib import Path
+
+    try:
+        phases = json.loads((Path(folder) / "result.json").read_text())["cpu_seconds"]
+        return float(sum(phases.values()))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
