@@ -1,8 +1,4 @@
-<<<<<<< ours
 """benchmarks/grid_acceptance.py: the paper grid's acceptance checks, at and around their bars."""
-=======
-"""benchmarks/grid_acceptance.py: the grid's acceptance checks, at and around their bars."""
->>>>>>> theirs
 
 from __future__ import annotations
 

@@ -43,12 +43,8 @@ class AgentConfig:
     gamma: float = _help("discount factor, in [0, 1]", 0.9)
     lr: float = _help("Adam learning rate (alpha of Eq. 4), > 0", 1e-3)
     # 32, not 64: TD's progress follows the number of updates, not the samples each sees, and
-<<<<<<< ours
     # an update of 32 costs 0.8 of one of 64 (docs/design/run-time.md, "Fewer or cheaper TD
     # updates")
-=======
-    # an update of 32 costs 0.8 of one of 64 (docs/design/run-time.md)
->>>>>>> theirs
     batch_size: int = _training("transitions per update, >= 1", 32)
     update_every: int = _training("environment steps per learner update, >= 1", 4)
     learning_starts: int = _training("environment steps before the first update, >= 0", 500)
