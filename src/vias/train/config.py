@@ -56,7 +56,7 @@ class ShapingConfig:
     rs_eta: float = _help("reward shaping: r + eta * rating (rating in -1, 0, +1)", default=0.1)
     vis_observations: int = _help(
         "VIS: observations collected before training (the more answers, the more of the "
-        "critic's noise the fit averages away; docs/results/critic-weight.md)",
+        "critic's noise the fit averages away; docs/results/critic-quality.md)",
         default=3000,
     )
     vis_epsilon: float = _help(
