@@ -78,3 +78,48 @@ def test_play_a_checkpoint_shows_choices_alternatives_and_programs(tmp_path, cap
     assert main(["play", "--checkpoint", str(out), "--seed", "2", "--top", "2"]) == 0
     text = capsys.readouterr().out
     assert "Q=" in text and "next best:" in text and "[walk]" in text
+
+
+def test_a_bad_critic_option_fails_before_training_naming_the_keys(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["train", "--out", str(out), "--method", "tdqn-vias", "--critic",
+                 "openai:m", "--critic-option", "temprature=0.2", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert "temprature" in err and "valid keys: base_url, api_key_env, mode" in err
+    assert not out.exists()
+
+
+def test_critic_option_help_lists_the_keys(tmp_path, capsys):
+    code = main(["train", "--out", str(tmp_path / "run"), "--critic", "minilm",
+                 "--critic-option", "help=1"])
+    assert code == 0 and "tau" in capsys.readouterr().out
+
+
+def test_dry_run_prints_the_queries_and_trains_nothing(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["train", "--out", str(out), "--method", "tdqn-vias", "--critic",
+                 "openai:my-model", "--critic-option", "base_url=http://127.0.0.1:9/v1",
+                 "--critic-option", "price_input=1", "--critic-option", "price_output=4",
+                 "--vis-observations", "20", "--vis-rounds", "1", "--steps", "100",
+                 "--query-every", "4", "--critic-budget", "30", "--critic-cache",
+                 str(tmp_path / "c.sqlite"), "--dry-run"])
+    printed = capsys.readouterr().out
+    assert code == 0 and not out.exists()
+    assert "about 45 (VIS up to 20, training about 25 (every 4 steps))" in printed
+    assert "estimated cost" in printed and "at most 30" in printed
+
+
+def test_critic_options_are_stored_and_kept_on_resume(tmp_path):
+    from vias.cli import build_parser
+    from vias.cli.train import config_from_args
+    from vias.train.config import RunConfig
+    from vias.train.folder import RunFolder
+
+    out = tmp_path / "run"
+    RunFolder(out).prepare(RunConfig(method="tdqn-vias", critic="minilm",
+                                     critic_options={"tau": 0.2}))
+
+    args = build_parser().parse_args(["train", "--out", str(out), "--resume",
+                                      "--critic-option", "q_hi=0.9"])
+    assert config_from_args(args).critic_options == {"q_hi": 0.9, "tau": 0.2}

@@ -30,6 +30,9 @@ def register(subparsers) -> None:
     parser.add_argument("--cache", help="critic cache file (default: the user cache)")
     parser.add_argument("--critic-offline", action="store_true",
                         help="answer only from the cache")
+    parser.add_argument("--critic-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="an option of the critic (repeatable), e.g. "
+                        "base_url=http://127.0.0.1:8080/v1; help=1 lists the critic's keys")
     parser.add_argument("--curve", metavar="DIR",
                         help="a critic-quality curve (a report folder with critic-curve.json, "
                         "or the runs of `vias sweep --config critic-quality`): print where "
@@ -41,10 +44,18 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from vias.cli.sweep import show_critic_options
     from vias.critics.base import CriticError
     from vias.critics.evaluation import evaluate_critic
+    from vias.critics.options import constructor_options, parse_pairs
     from vias.critics.spec import make_critic
 
+    if show_critic_options([args.critic], args.critic_option):
+        return 0
+    try:
+        options = constructor_options(args.critic, parse_pairs(args.critic_option))
+    except CriticError as error:
+        raise UsageError(str(error)) from None
     if args.states < 1:
         raise UsageError("--states must be >= 1")
     curve = load_curve_or_fail(args.curve) if args.curve else None
@@ -56,7 +67,7 @@ def run(args) -> int:
             raise UsageError(str(error)) from None
     try:
         critic = make_critic(args.critic, cache_path=args.cache, offline=args.critic_offline,
-                             gamma=args.gamma)
+                             gamma=args.gamma, **options)
     except CriticError as error:
         raise UsageError(str(error)) from None
     with critic:

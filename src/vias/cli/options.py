@@ -30,9 +30,13 @@ def add_dataclass_arguments(parser: argparse.ArgumentParser, cls, skip=()) -> No
         if dataclasses.is_dataclass(kind):
             add_dataclass_arguments(parser, kind, skip)
             continue
-        flag = "--" + f.name.replace("_", "-")
+        flag = "--" + f.metadata.get("flag", f.name.replace("_", "-"))
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
         help_text = f.metadata.get("help", "")
+        if _is_mapping(kind):  # KEY=VALUE pairs, repeatable, merged over the base config's
+            group.add_argument(flag, dest=f.name, action=_AppendPairs, default=_UNSET,
+                               metavar="KEY=VALUE", help=help_text.replace("%", "%%"))
+            continue
         help_text = f"{help_text} (default: {default})" if help_text else f"default: {default}"
         help_text = help_text.replace("%", "%%")
         if kind is bool:
@@ -55,6 +59,18 @@ def add_dataclass_arguments(parser: argparse.ArgumentParser, cls, skip=()) -> No
             )
 
 
+def _is_mapping(kind) -> bool:
+    return kind is dict or typing.get_origin(kind) is dict
+
+
+class _AppendPairs(argparse.Action):
+    """``--flag K=V`` repeatable into a list, starting from nothing (not from the unset mark)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = getattr(namespace, self.dest, _UNSET)
+        setattr(namespace, self.dest, [*([] if given is _UNSET else given), values])
+
+
 def _optional(kind):
     def convert(text: str):
         return None if text.lower() in ("none", "auto", "") else kind(text)
@@ -73,7 +89,12 @@ def dataclass_from_args(cls, args: argparse.Namespace, base=None):
             )
             continue
         given = getattr(args, f.name, _UNSET)
-        if given is not _UNSET:
+        if given is not _UNSET and _is_mapping(kind):
+            from vias.critics.options import parse_pairs
+
+            before = dict(getattr(base, f.name)) if base is not None else {}
+            values[f.name] = {**before, **parse_pairs(given)}
+        elif given is not _UNSET:
             values[f.name] = given
         elif base is not None:
             values[f.name] = getattr(base, f.name)

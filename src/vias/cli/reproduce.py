@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 from vias.cli import UsageError
+from vias.cli.sweep import add_critic_arguments
 from vias.home.tasks import PAPER, PROTOCOLS
 
 
@@ -44,6 +45,7 @@ def register(subparsers) -> None:
     parser.add_argument("--backend", choices=("local", "ray"), default="local")
     parser.add_argument("--address", help="ray: cluster address")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_critic_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -64,6 +66,16 @@ def overrides_from_args(args) -> dict:
         raise UsageError(f"--set: {error}") from None
 
 
+def critic_settings(args) -> dict:
+    """The --critic-option pairs and the budgets, for the runs of --critic only."""
+    from vias.cli.sweep import critic_arguments
+
+    data: dict = {}
+    critic_arguments(args, data)
+    options, budgets = data.get("critic") or {}, data.get("overrides") or {}
+    return {"critic_options": options, "critic_settings": budgets} if options or budgets else {}
+
+
 def plan_from_args(args):
     from vias.experiments.grid import SweepError
     from vias.experiments.reproduce import full_plan, quick_plan
@@ -71,7 +83,7 @@ def plan_from_args(args):
     overrides = overrides_from_args(args)
     try:
         return (quick_plan if args.quick else full_plan)(args.out, args.critic, args.protocol,
-                                                         overrides)
+                                                         overrides, **critic_settings(args))
     except SweepError as error:
         raise UsageError(str(error)) from None
 
@@ -87,16 +99,23 @@ def command_line(args, plan) -> str:
         words += ["--protocol", args.protocol]
     for text in args.overrides:
         words += ["--set", text]
+    for text in args.critic_option:
+        words += ["--critic-option", text]
+    for name in ("critic_budget", "critic_cost_budget"):
+        if getattr(args, name) is not None:
+            words += [f"--{name.replace('_', '-')}", str(getattr(args, name))]
     if args.device:
         words += ["--device", args.device]
     return shlex.join(words)
 
 
 def run(args) -> int:
-    from vias.cli.sweep import check_device_flag, printer
+    from vias.cli.sweep import check_device_flag, printer, show_critic_options
     from vias.experiments.report import write_report
     from vias.experiments.sweep import format_duration, run_sweep
 
+    if show_critic_options([args.critic], args.critic_option):
+        return 0
     if args.workers is not None and args.workers < 1:
         raise UsageError("--workers must be >= 1")
     plan = plan_from_args(args)

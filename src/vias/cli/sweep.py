@@ -51,6 +51,7 @@ def register(subparsers) -> None:
                       "the same as --set protocol=... (default: paper)")
     grid.add_argument("--baselines", help="methods run once without the --vary values")
     grid.add_argument("--name", help="put the runs under OUT/NAME/")
+    add_critic_arguments(grid)
     run = parser.add_argument_group("running")
     run.add_argument("--out", help="the folder of the runs (required unless --list-configs)")
     run.add_argument("--workers", type=int, help="runs at a time (default: the CPU count; "
@@ -66,6 +67,49 @@ def register(subparsers) -> None:
     run.add_argument("--list-configs", action="store_true",
                      help="list the sweep configs that ship with vias")
     parser.set_defaults(func=run_command)
+
+
+def add_critic_arguments(group) -> None:
+    """--critic-option, --critic-budget and --critic-cost-budget of a command that runs a grid
+    (the same meaning as `vias train`'s; every run of the grid gets them)."""
+    group.add_argument("--critic-option", dest="critic_option", action="append", default=[],
+                       metavar="KEY=VALUE",
+                       help="an option of every critic of the grid (repeatable), e.g. "
+                       "base_url=http://127.0.0.1:8080/v1; help=1 lists a critic's keys; "
+                       "over the config file's [critic] table")
+    group.add_argument("--critic-budget", type=int, metavar="QUERIES",
+                       help="the most queries each run may send to its critic (cache hits "
+                       "are free)")
+    group.add_argument("--critic-cost-budget", type=float, metavar="AMOUNT",
+                       help="the most each run's critic queries may cost (needs prices)")
+
+
+def critic_arguments(args, data: dict) -> None:
+    """The critic flags of ``args`` merged into the raw sweep mapping ``data``."""
+    from vias.critics.base import CriticError
+    from vias.critics.options import parse_pairs
+
+    if args.critic_option:
+        try:
+            pairs = parse_pairs(args.critic_option)
+        except CriticError as error:
+            raise UsageError(str(error)) from None
+        data["critic"] = {**dict(data.get("critic") or {}), **pairs}
+    for name in ("critic_budget", "critic_cost_budget"):
+        value = getattr(args, name, None)
+        if value is not None:
+            data["overrides"] = {**dict(data.get("overrides") or {}), name: value}
+
+
+def show_critic_options(critics, pairs) -> bool:
+    """Print the option tables of the critics when ``help`` is among ``pairs`` (KEY=VALUE)."""
+    from vias.critics.options import HELP_KEY, describe_options
+
+    if not any(p.partition("=")[0].strip().lower() == HELP_KEY for p in pairs):
+        return False
+    for spec in critics:
+        print(describe_options(spec))
+    return True
 
 
 def parse_assignment(text: str) -> tuple[str, str]:
@@ -142,6 +186,7 @@ def apply_flags(args, data: dict) -> dict:
             name, value = parse_assignment(text)
             vary[name] = [parse_value(v.strip()) for v in value.split(",") if v.strip()]
         data["vary"] = vary
+    critic_arguments(args, data)
     return data
 
 
@@ -161,6 +206,8 @@ def run_command(args) -> int:
     if args.list_configs:
         for name, path in shipped_configs().items():
             print(f"{name:<28} {path}")
+        return 0
+    if show_critic_options((args.critics or "minilm").split(","), args.critic_option):
         return 0
     if not args.out:
         raise UsageError("--out is required")
@@ -242,12 +289,32 @@ STATES = ("finished", "elsewhere", "resume", "new", "clash")
 
 
 def _dry_run(parts, runs, root) -> int:
+    from vias.train.queries import cache_counts, estimate_queries
+
     counts = dict.fromkeys(STATES, 0)
+    entries: dict[str, dict[str, int]] = {}  # per cache file
+    total, cached, cost, priced = 0, 0, 0.0, True
     for run in runs:
         state, note = run_state(root, run)
         counts[state] += 1
-        print(f"{state:<9} {run.path}{note}")
+        queries = ""
+        if run.config.uses_critic and state != "finished":
+            where = str(run.config.critic_cache)
+            if where not in entries:
+                entries[where] = cache_counts(run.config.critic_cache)
+            estimate = estimate_queries(run.config, cache_entries=entries[where])
+            total += estimate.total
+            cached = max(cached, estimate.cached_up_to)  # one cache answers every run
+            priced = priced and estimate.cost is not None
+            cost += estimate.cost or 0.0
+            queries = f"  (about {estimate.total} critic queries, {estimate.to_ask} to send)"
+        print(f"{state:<9} {run.path}{note}{queries}")
     print(state_counts_line(counts, len(runs), root))
+    if total:
+        money = (f"; estimated cost {cost:.2f}" if priced
+                 else "; no price known for every critic")
+        print(f"critic queries of the runs to do: about {total}; the cache holds up to "
+              f"{min(cached, total)} of them (answers of the same critics){money}")
     for part in parts:
         print(part.command(root if not part.name else root.parent))
     return 0

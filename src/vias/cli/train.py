@@ -27,6 +27,9 @@ def register(subparsers) -> None:
         help="continue the run in --out with the config saved there",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="check the config and print the critic queries the run would make "
+                        "(and their estimated cost), train nothing")
     add_dataclass_arguments(parser, RunConfig)
     parser.set_defaults(func=run)
 
@@ -50,9 +53,18 @@ def config_from_args(args) -> RunConfig:
 
 
 def run(args) -> int:
+    from vias.cli.sweep import show_critic_options
+
+    given = getattr(args, "critic_options", None)
+    spec = getattr(args, "critic", None)
+    if isinstance(given, list) and show_critic_options(
+            [spec if isinstance(spec, str) else RunConfig().critic], given):
+        return 0
+    config = config_from_args(args)
+    if args.dry_run:
+        return dry_run(config, args.out)
     from vias.train.loop import train
 
-    config = config_from_args(args)
     # bad files, critics, games and run folders raise errors that `vias.cli.main` prints
     # in one line
     result = train(config, args.out, quiet=args.quiet)
@@ -62,6 +74,21 @@ def run(args) -> int:
             f"{args.out}: step {final['step']}, success rate {float(final['success_rate']):.2f}"
             f", mean length {float(final['mean_length']):.1f}"
         )
+    return 0
+
+
+def dry_run(config: RunConfig, out: str) -> int:
+    from vias.train.queries import estimate_queries
+
+    critic = f", critic {config.critic}" if config.uses_critic else ""
+    print(f"{config.method} on {config.task}{critic}, seed {config.seed}, {config.steps} steps "
+          f"into {out}")
+    print(estimate_queries(config).line())
+    if config.uses_critic:
+        for limit, name in ((config.critic_budget, "queries"),
+                            (config.critic_cost_budget, "cost")):
+            if limit is not None:
+                print(f"critic budget: {limit:g} ({name}); past it f is unknown")
     return 0
 
 

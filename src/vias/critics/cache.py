@@ -62,8 +62,10 @@ from vias.critics.base import (
     CriticError,
     CriticQuery,
     CriticStats,
+    nan_values,
     rating_from_values,
 )
+from vias.critics.budget import QueryBudget
 from vias.critics.prompt import DOMAIN_PROMPT_VERSIONS
 
 __all__ = [
@@ -508,13 +510,19 @@ class CachedCritic(Critic):
     with the inner critic's (failures, requests, retries, repairs, tokens, cost).
     Critics with ``cacheable = False`` (answers depending on ``query.context``, such as
     the oracle) are always asked, offline or not.
+
+    ``budget`` (a :class:`~vias.critics.budget.QueryBudget`) limits the queries that reach
+    the inner critic; hits are free. A query the budget leaves unasked gets NaN values and a
+    failed answer, which is not stored.
     """
 
-    def __init__(self, inner: Critic, cache: CriticCache, *, offline: bool = False) -> None:
+    def __init__(self, inner: Critic, cache: CriticCache, *, offline: bool = False,
+                 budget: QueryBudget | None = None) -> None:
         super().__init__()
         self.inner = inner
         self.cache = cache
         self.offline = offline
+        self.budget = budget
         self._own = CriticStats()
         self._identity = inner.cache_identity()
 
@@ -602,11 +610,26 @@ class CachedCritic(Critic):
     def score(self, queries: Sequence[CriticQuery]) -> list[np.ndarray]:
         return [a.values for a in self.score_answers(queries)]
 
+    def inner_cost(self) -> float:
+        """What the inner critic has cost so far in this process."""
+        return float(getattr(getattr(self.inner, "stats", None), "cost_usd", 0.0) or 0.0)
+
+    def _allowed(self, wanted: int) -> int:
+        """How many of ``wanted`` queries the budget lets reach the inner critic."""
+        return wanted if self.budget is None else self.budget.allow(wanted, self.inner_cost())
+
+    def _ask(self, queries: list[CriticQuery]) -> list[Answer]:
+        """The inner critic's answers to the queries the budget allows, unknown for the rest."""
+        allowed = self._allowed(len(queries))
+        answers = self.inner.score_answers(queries[:allowed]) if allowed else []
+        return answers + [Answer(nan_values(len(q.actions)), failed=True)
+                          for q in queries[allowed:]]
+
     def score_answers(self, queries: Sequence[CriticQuery]) -> list[Answer]:
         start = time.perf_counter()
         queries = list(queries)
         if not self.cacheable:  # answers depend on the context (the oracle): always asked
-            answers = self.inner.score_answers(queries)
+            answers = self._ask(queries)
             self._own.queries += len(queries)
             self._own.misses += len(queries)
             elapsed = time.perf_counter() - start
@@ -636,7 +659,7 @@ class CachedCritic(Critic):
             first: dict[str, int] = {}
             unique = [i for i in todo if first.setdefault(keys[i], i) == i]
             t0 = time.perf_counter()
-            answers = self.inner.score_answers([queries[i] for i in unique])
+            answers = self._ask([queries[i] for i in unique])
             elapsed = time.perf_counter() - t0
             self._own.critic_seconds += elapsed
             latency = elapsed / max(1, len(unique))
@@ -677,7 +700,7 @@ class CachedCritic(Critic):
         if self.offline:
             raise self._miss_error(1, 1, "rating")
         t0 = time.perf_counter()
-        rating = self.inner.rate(query, executed_action)
+        rating = self.inner.rate(query, executed_action) if self._allowed(1) else None
         latency = time.perf_counter() - t0
         self._own.critic_seconds += latency
         if rating is not None and self.cacheable:

@@ -1,11 +1,11 @@
 """Critics served by any OpenAI-compatible chat-completions server.
 
 Works with OpenAI, Gemini's and Claude's OpenAI-compatible endpoints, vLLM,
-Ollama and llama.cpp. The base URL and the key come from the options
-``base_url`` / ``api_key`` or from ``VIAS_OPENAI_BASE_URL`` (else
-``OPENAI_BASE_URL``, else ``https://api.openai.com/v1``) and
-``VIAS_OPENAI_API_KEY`` (else ``OPENAI_API_KEY``). A server on a loopback or
-private address needs no key.
+Ollama and llama.cpp. The base URL comes from the option ``base_url`` or from
+``VIAS_OPENAI_BASE_URL`` (else ``OPENAI_BASE_URL``, else ``https://api.openai.com/v1``);
+the key from the environment variable named by ``api_key_env``, else
+``VIAS_OPENAI_API_KEY``, else ``OPENAI_API_KEY`` (``api_key`` is for programs, never
+a user option). A server on a loopback or private address needs no key.
 
 Two ways of scoring (option ``mode``):
 
@@ -33,8 +33,10 @@ size. ``timeout_s`` (60) bounds each request.
 Costs: ``stats.cost_usd`` is computed from the ``usage`` of each response and
 :data:`PRICES_PER_1M` (US dollars per million prompt / completion tokens).
 The prices are approximate list prices at the time of writing and will go
-stale: pass ``prices={"model-name": (input, output)}`` to override. Servers on
-local addresses cost nothing; unknown models are counted at 0.
+stale: pass ``price_per_1m=(input, output)`` (per million tokens, in any currency;
+``--critic-option price_input=... price_output=...``) or ``prices={"model-name": (input,
+output)}`` to override. Servers on local addresses cost nothing unless priced so;
+unknown models are counted at 0.
 
 The API key is sent only in the ``Authorization`` header; it is never logged
 and never appears in reprs, statistics, errors or :meth:`OpenAICritic.config`.
@@ -336,6 +338,7 @@ class OpenAICritic(Critic):
         *,
         base_url: str | None = None,
         api_key: str | None = None,
+        api_key_env: str | None = None,
         mode: str = "json",
         gamma: float = 0.9,
         temperature: float = 0.0,
@@ -345,6 +348,8 @@ class OpenAICritic(Critic):
         backoff_s: float = 0.5,
         max_concurrency: int = 4,
         prices: dict[str, tuple[float, float]] | None = None,
+        price_per_1m: tuple[float, float] | None = None,
+        few_shot: str = "paper",
         json_mode: bool = False,
         extra_body: dict[str, Any] | None = None,
         name: str | None = None,
@@ -358,6 +363,10 @@ class OpenAICritic(Critic):
             raise CriticUnavailable("openai critic needs a model: openai:MODEL, e.g. openai:gpt-4o")
         if mode not in ("json", "yesno"):
             raise CriticError(f"unknown scoring mode {mode!r}: use 'json' or 'yesno'")
+        if few_shot not in prompts.FEW_SHOT_SETS:
+            raise CriticError(f"unknown few-shot set {few_shot!r}: use "
+                              f"{', '.join(prompts.FEW_SHOT_SETS)}")
+        self.few_shot = few_shot
         self.model = model
         self.name = name or f"openai:{model}"
         self.mode = mode
@@ -377,15 +386,25 @@ class OpenAICritic(Critic):
             or os.environ.get("OPENAI_BASE_URL")
             or DEFAULT_BASE_URL
         ).rstrip("/")
-        key = api_key or os.environ.get("VIAS_OPENAI_API_KEY") or os.environ.get("OPENAI_API_KEY")
+        if api_key_env:
+            key = api_key or os.environ.get(api_key_env)
+            where = api_key_env
+        else:
+            key = (api_key or os.environ.get("VIAS_OPENAI_API_KEY")
+                   or os.environ.get("OPENAI_API_KEY"))
+            where = "VIAS_OPENAI_API_KEY or OPENAI_API_KEY"
         self.local = is_local_url(self.base_url)
         if require_key and not key and not self.local:
             raise CriticUnavailable(
-                f"no API key for {self.base_url}: set VIAS_OPENAI_API_KEY or OPENAI_API_KEY "
-                "(or pass api_key=...); servers on local addresses need none"
+                f"no API key for {self.base_url}: set the environment variable {where} "
+                "(or name another with --critic-option api_key_env=NAME); servers on local "
+                "addresses need none"
             )
+        self._key_source = where
         self.prices = dict(PRICES_PER_1M)
         self.prices.update(prices or {})
+        if price_per_1m is not None:
+            self.prices[model] = (float(price_per_1m[0]), float(price_per_1m[1]))
         self.client = ChatClient(
             self.base_url,
             key,
@@ -430,6 +449,8 @@ class OpenAICritic(Critic):
         out.update(mode=self.mode, gamma=self.gamma, temperature=self.temperature)
         if self.max_tokens is not None:
             out["max_tokens"] = self.max_tokens
+        if self.few_shot != "paper" and self.mode == "json":  # keys of the paper's stay
+            out["few_shot"] = self.few_shot
         if self.extra_body:
             out["extra_body"] = self.extra_body
         return out
@@ -441,6 +462,9 @@ class OpenAICritic(Critic):
             mode=self.mode,
             gamma=self.gamma,
             temperature=self.temperature,
+            max_tokens=self.max_tokens,
+            few_shot=self.few_shot,
+            price_per_1m=self.price(),
             max_concurrency=self.client.max_concurrency,
             timeout_s=self.client.timeout_s,
             max_retries=self.client.max_retries,
@@ -460,7 +484,8 @@ class OpenAICritic(Critic):
         """Fail with :class:`CriticUnavailable` if the server is unreachable or rejects the key."""
         if not self.client.has_key and not self.local:
             raise CriticUnavailable(
-                f"no API key for {self.base_url}: set VIAS_OPENAI_API_KEY or OPENAI_API_KEY"
+                f"no API key for {self.base_url}: set the environment variable "
+                f"{self._key_source}"
             )
         httpx = self.client._httpx
         try:
@@ -536,7 +561,7 @@ class OpenAICritic(Critic):
         n = len(query.actions)
         if n == 0:
             return Answer(np.zeros(0))
-        messages = prompts.score_messages(query, gamma=self.gamma)
+        messages = prompts.score_messages(query, gamma=self.gamma, few_shot=self.few_shot)
         extra = {"response_format": {"type": "json_object"}} if self.json_mode else {}
         try:
             result = self._chat(messages, **extra)

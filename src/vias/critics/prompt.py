@@ -39,6 +39,7 @@ from vias.critics.base import TEXT_GAME, CriticQuery
 
 __all__ = [
     "DOMAIN_PROMPT_VERSIONS",
+    "FEW_SHOT_SETS",
     "PROMPT_VERSION",
     "RATE_PROMPT_VERSION",
     "YESNO_PROMPT_VERSION",
@@ -61,6 +62,10 @@ DOMAIN_PROMPT_VERSIONS = {
 }
 """The prompt versions of every domain but the household one (part of the cache key of a
 query of that domain)."""
+
+FEW_SHOT_SETS = ("paper", "none")
+"""The worked examples of the Q-value prompt: ``paper`` (three per domain, the paper's
+household ones) or ``none`` (zero-shot). Part of the cache key where it is not ``paper``."""
 
 Message = dict[str, str]
 
@@ -192,11 +197,15 @@ _TEXT_GAME_EXAMPLES: tuple[tuple[str, str, tuple[str, ...], tuple[float, ...]], 
 )
 
 
-def score_messages(query: CriticQuery, *, gamma: float = 0.9) -> list[Message]:
-    """The few-shot Q-value prompt for one query (in its domain's form)."""
+def score_messages(query: CriticQuery, *, gamma: float = 0.9,
+                   few_shot: str = "paper") -> list[Message]:
+    """The Q-value prompt for one query (in its domain's form), with the worked examples of
+    ``few_shot`` (one of :data:`FEW_SHOT_SETS`)."""
+    if few_shot not in FEW_SHOT_SETS:
+        raise ValueError(f"unknown few-shot set {few_shot!r}: use {', '.join(FEW_SHOT_SETS)}")
     text_game = query.domain == TEXT_GAME
     system = _system_q_text_game(gamma) if text_game else _system_q(gamma)
-    examples = _TEXT_GAME_EXAMPLES if text_game else _EXAMPLES
+    examples = () if few_shot == "none" else _TEXT_GAME_EXAMPLES if text_game else _EXAMPLES
     messages: list[Message] = [{"role": "system", "content": system}]
     for goal, observation, actions, values in examples:
         messages.append(

@@ -28,6 +28,7 @@ from collections.abc import Callable
 from typing import Any
 
 from vias.critics.base import Critic, CriticError, CriticUnavailable
+from vias.critics.budget import QueryBudget
 from vias.critics.cache import CachedCritic, CriticCache
 
 __all__ = ["SPEC_FORMS", "make_critic", "make_inner_critic", "parse_spec"]
@@ -183,6 +184,7 @@ def make_critic(
     cache_path: str | os.PathLike[str] | None = None,
     offline: bool = False,
     check: bool = True,
+    budget: QueryBudget | None = None,
     **options: Any,
 ) -> CachedCritic:
     """Make the critic named by ``spec``, wrapped by the answer cache.
@@ -194,6 +196,7 @@ def make_critic(
         offline: answer only from the cache (a miss raises ``CacheMiss``); no server is
             contacted and no key is needed.
         check: run the critic's ``check()`` now (ignored when offline).
+        budget: the most queries (or cost) that may reach the critic; cache hits are free.
         options: passed to the critic's constructor (e.g. ``tau=0.1`` for minilm,
             ``base_url=...``, ``max_concurrency=8`` for openai). Two options are common
             to all kinds: ``gamma`` (the discount; used by the chat prompts and the
@@ -204,7 +207,7 @@ def make_critic(
     inner = make_inner_critic(spec, offline=offline, **options)
     try:
         cache = CriticCache(cache_path)
-        critic = CachedCritic(inner, cache, offline=offline)
+        critic = CachedCritic(inner, cache, offline=offline, budget=budget)
         if check and not offline:
             critic.check()
     except BaseException:

@@ -34,7 +34,6 @@ from dataclasses import dataclass
 
 from vias.experiments.grid import RunSpec
 from vias.methods import get_method
-from vias.methods.vas import query_interval
 from vias.train.config import RunConfig
 
 CALIBRATION_STEPS = 240  # about 60 TD updates of the default batch: a few seconds
@@ -42,10 +41,6 @@ COLLECT_STEPS = 2.0  # a VIS observation costs about two training steps to colle
 VIS_RUN_FACTOR = 1.9  # a run that pre-trains acts and updates this much slower afterwards
 EVAL_EPISODE_STEPS = 3.0  # an evaluation episode costs about three training steps
 OVERHEAD_SECONDS = 15.0  # start-up, checkpoints, the critic's answers
-# Critic queries: the committed grid's training asked about every 2 steps (query_fraction x
-# a typical optimal plan of 4 steps); LLM-greedy asks at every step of its episodes.
-TYPICAL_PLAN_LENGTH = 4
-TYPICAL_STEP_LIMIT = 30
 
 
 @dataclass(frozen=True)
@@ -122,25 +117,11 @@ def plan_seconds(runs: Sequence[RunSpec], rates: Rates) -> dict[str, float]:
 
 
 def critic_queries(config: RunConfig) -> int:
-    """The critic queries a run asks (the cache answers those already asked), estimated.
+    """The critic queries a run asks (the cache answers those already asked), estimated by
+    ``vias.train.queries.estimate_queries``."""
+    from vias.train.queries import estimate_queries
 
-    The one place the estimate is made: ``vias.train.queries.estimate_queries(config)``
-    replaces this body where it exists."""
-    method = get_method(config.method)
-    if not method.uses_critic:
-        return 0
-    if not method.learns:  # LLM-greedy: one query a step of its evaluation episodes
-        return config.eval_episodes * (config.max_episode_steps or TYPICAL_STEP_LIMIT)
-    queries = 0
-    if method.vas or method.rs:
-        interval = query_interval(TYPICAL_PLAN_LENGTH, config.shaping.query_every,
-                                  config.shaping.query_fraction)
-        queries += config.steps // interval
-    if method.vis:
-        shaping = config.shaping
-        queries += (shaping.vis_observations
-                    + (shaping.vis_rounds - 1) * shaping.vis_round_observations)
-    return queries
+    return estimate_queries(config, cache_entries={}).total
 
 
 def done_fraction(folder, config: RunConfig) -> float:

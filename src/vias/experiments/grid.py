@@ -11,6 +11,10 @@ A sweep is given by flags or by a TOML / YAML file with these keys::
     steps = 20000
     [overrides]                   # any RunConfig / AgentConfig / ShapingConfig field
     eval_every = 1000
+    critic_budget = 5000          # e.g. the most critic queries of each run
+    [critic]                      # optional: options of every critic of the grid
+    base_url = "http://127.0.0.1:8080/v1"
+    mode = "yesno"
     [vary]                        # optional: one run per value (several keys: every combination)
     vas_lambda = [0.0, 0.3, 1.0]
 
@@ -59,9 +63,10 @@ from vias.train.config import RunConfig, ShapingConfig, field_type
 NO_CRITIC = "none"
 BASELINE = "baseline"
 FILE_KEYS = ("name", "tasks", "methods", "baselines", "critics", "seeds", "steps", "overrides",
-             "vary")
+             "vary", "critic")
 PART_KEY = "part"  # a file's [[part]] tables: several sweeps into one folder
-AXES = ("task", "method", "critic", "seed", "steps")  # set by the grid, not by overrides
+AXES = ("task", "method", "critic", "seed", "steps",  # set by the grid, not by overrides
+        "critic_options")
 _NONE_WORDS = ("auto", "none", "default", "null", "")
 _SAFE = re.compile(r"[^A-Za-z0-9._-]+")
 
@@ -291,10 +296,30 @@ def flatten_overrides(overrides: Mapping[str, Any] | None) -> dict[str, Any]:
     return flat
 
 
+def parse_critic_options(critics: Sequence[str], options: Any) -> dict[str, Any]:
+    """The ``[critic]`` table, checked against every critic of the grid."""
+    from vias.critics.base import CriticError
+    from vias.critics.options import check_options
+
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise SweepError(f"critic: expected a table of critic options, got {options!r}")
+    checked: dict[str, Any] = dict(options)
+    for spec in critics:
+        try:
+            checked = {**checked, **check_options(spec, options)}
+        except CriticError as error:
+            raise SweepError(f"[critic] table: {error}") from None
+    return dict(sorted(checked.items()))
+
+
 def build_config(
-    task: str, method: str, critic: str, seed: int, steps: int, overrides: Mapping[str, Any]
+    task: str, method: str, critic: str, seed: int, steps: int, overrides: Mapping[str, Any],
+    critic_options: Mapping[str, Any] | None = None,
 ) -> RunConfig:
-    data = RunConfig(task=task, method=method, critic=critic, seed=seed, steps=steps).to_dict()
+    data = RunConfig(task=task, method=method, critic=critic, seed=seed, steps=steps,
+                     critic_options=dict(critic_options or {})).to_dict()
     for name, value in overrides.items():
         section = FIELDS[name][0]
         (data if section is None else data[section])[name] = value
@@ -350,6 +375,7 @@ class SweepSpec:
     vary: dict[str, list[Any]] = field(default_factory=dict)
     baselines: list[str] = field(default_factory=list)
     name: str | None = None
+    critic_options: dict[str, Any] = field(default_factory=dict)  # the file's [critic] table
 
     @classmethod
     def create(
@@ -363,12 +389,16 @@ class SweepSpec:
         vary: Mapping[str, Any] | None = None,
         baselines: Any = None,
         name: str | None = None,
+        critic: Mapping[str, Any] | None = None,
     ) -> SweepSpec:
-        """A spec from loose values (strings, lists), checked and normalised."""
+        """A spec from loose values (strings, lists), checked and normalised (``critic``: the
+        options of every critic of the grid)."""
+        critic_specs = parse_critics(critics)
         spec = cls(
             tasks=parse_tasks(tasks),
             methods=parse_methods(methods),
-            critics=parse_critics(critics),
+            critics=critic_specs,
+            critic_options=parse_critic_options(critic_specs, critic),
             seeds=parse_seeds(seeds),
             steps=RunConfig.steps if steps is None else _steps(steps),
             overrides=flatten_overrides(overrides),
@@ -395,6 +425,8 @@ class SweepSpec:
             data["baselines"] = list(self.baselines)
         if self.name:
             data["name"] = self.name
+        if self.critic_options:
+            data["critic"] = dict(self.critic_options)
         return data
 
     @classmethod
@@ -417,6 +449,8 @@ class SweepSpec:
             words += ["--set", f"{name}={_show(value)}"]
         for name, values in self.vary.items():
             words += ["--vary", f"{name}={','.join(_show(v) for v in values)}"]
+        for key, value in self.critic_options.items():
+            words += ["--critic-option", f"{key}={_show(value)}"]
         if self.baselines:
             words += ["--baselines", ",".join(self.baselines)]
         if self.name:
@@ -454,7 +488,7 @@ class SweepSpec:
                         overrides.update(dict(variant))
                         config = build_config(
                             task, method, critic or (self.critics or ["minilm"])[0], seed,
-                            self.steps, overrides,
+                            self.steps, overrides, self.critic_options if critic else None,
                         )
                         run = RunSpec(task, method, critic, seed, variant, baseline, config)
                         if run.path in seen:

@@ -10,7 +10,10 @@
   TDQN+VIAS and LLM-greedy with critics of known quality (the planner oracle at noise 0.05
   and 0.1) and with the random critic (no knowledge at all), on the same seeds.
 
-Both run the paper's protocol (one fixed home per task) unless told ``heldout``.
+Both run the paper's protocol (one fixed home per task) unless told ``heldout``. Critic
+options and budgets (``critic_options``, ``critic_settings``: ``critic_budget`` /
+``critic_cost_budget``) apply to the runs of the given critic only, not to the critics of
+known quality beside it.
 
 Both take ``overrides`` (``vias reproduce --set FIELD=VALUE``) over their own settings: the
 full plan with ``batch_size=64`` is the committed grid of docs/results/paper exactly (the
@@ -62,17 +65,23 @@ class Plan:
 
 
 def quick_plan(out: str | Path | None = None, critic: str = "minilm",
-               protocol: str = PAPER, overrides: Mapping[str, Any] | None = None) -> Plan:
+               protocol: str = PAPER, overrides: Mapping[str, Any] | None = None,
+               critic_options: dict | None = None, critic_settings: dict | None = None) -> Plan:
     critics = [critic] if critic == QUICK_ORACLE else [critic, QUICK_ORACLE]
-    spec = SweepSpec.create(
-        tasks="setup-table",
-        methods=["tdqn", "tdqn-vias", "llm-greedy"],
-        critics=critics,
-        seeds="0-2",
-        steps=QUICK_STEPS,
-        overrides={**QUICK_OVERRIDES, "protocol": protocol, **(overrides or {})},
-    )
-    return Plan([spec], Path(out or QUICK_OUT),
+    overrides = {**QUICK_OVERRIDES, "protocol": protocol, **(overrides or {})}
+    grid = {"tasks": "setup-table", "seeds": "0-2", "steps": QUICK_STEPS}
+    methods = ["tdqn", "tdqn-vias", "llm-greedy"]
+    if (critic_options or critic_settings) and critic != QUICK_ORACLE:  # the oracle apart
+        parts = [SweepSpec.create(**grid, methods=methods, critics=[critic],
+                                  overrides={**overrides, **(critic_settings or {})},
+                                  critic=critic_options),
+                 SweepSpec.create(**grid, methods=methods[1:], critics=[QUICK_ORACLE],
+                                  overrides=overrides)]
+    else:
+        parts = [SweepSpec.create(**grid, methods=methods, critics=critics,
+                                  overrides={**overrides, **(critic_settings or {})},
+                                  critic=critic_options)]
+    return Plan(parts, Path(out or QUICK_OUT),
                 f"quick: TDQN vs TDQN+VIAS on Setup Table ({protocol} protocol), 3 seeds x "
                 f"{QUICK_STEPS} steps, "
                 f"critics {' and '.join(critics)} (the oracle is not a language model), "
@@ -80,11 +89,14 @@ def quick_plan(out: str | Path | None = None, critic: str = "minilm",
 
 
 def full_plan(out: str | Path | None = None, critic: str = "minilm",
-              protocol: str = PAPER, overrides: Mapping[str, Any] | None = None) -> Plan:
+              protocol: str = PAPER, overrides: Mapping[str, Any] | None = None,
+              critic_options: dict | None = None, critic_settings: dict | None = None) -> Plan:
     overrides = {"eval_every": 1000, "eval_episodes": 30, "protocol": protocol,
                  **(overrides or {})}
     paper = SweepSpec.create(tasks="all", methods=[*PAPER_METHODS, "llm-greedy"],
-                             critics=critic, seeds="0-9", steps=FULL_STEPS, overrides=overrides)
+                             critics=critic, seeds="0-9", steps=FULL_STEPS,
+                             overrides={**overrides, **(critic_settings or {})},
+                             critic=critic_options)
     references = [c for c in FULL_REFERENCE_CRITICS if c != critic]
     known = SweepSpec.create(tasks="all", methods=["tdqn-vias", "llm-greedy"],
                              critics=references, seeds="0-9", steps=FULL_STEPS,

@@ -217,6 +217,21 @@ class RunConfig:
     max_episode_steps: int | None = _help(
         "step limit of an episode; default: the task's (vias tasks)", default=None
     )
+    critic_options: dict[str, Any] = field(default_factory=dict, metadata={
+        "flag": "critic-option",
+        "help": "an option of the critic, KEY=VALUE (repeatable), e.g. "
+                "base_url=http://127.0.0.1:8080/v1 or mode=yesno; help=1 lists the critic's keys",
+    })
+    critic_budget: int | None = _help(
+        "the most queries the run may send to the critic (cache hits are free); past it "
+        "f is unknown, as for steps where the critic is not asked",
+        default=None,
+    )
+    critic_cost_budget: float | None = _help(
+        "the most the run's critic queries may cost, in the currency of its prices "
+        "(price_input / price_output, or vias's list prices of known models)",
+        default=None,
+    )
     critic_offline: bool = _help("answer critic queries only from the cache", default=False)
     critic_cache: str | None = _help("critic cache file (default: the user cache)", default=None)
     vis_share: str | None = _help(
@@ -246,8 +261,25 @@ class RunConfig:
             raise ValueError(f"scene file not found: {self.scene}")
         if method.uses_critic and not self.critic:
             raise ValueError(f"method {self.method} needs a critic: pass --critic")
+        if method.uses_critic:
+            self._validate_critic_options()
         self.agent.validate()
         self.shaping.validate()
+
+    def _validate_critic_options(self) -> None:
+        from vias.critics.options import check_options, has_prices
+
+        self.critic_options = check_options(self.critic, self.critic_options)
+        if self.critic_budget is not None and self.critic_budget < 1:
+            raise ValueError(f"critic_budget must be >= 1 query, got {self.critic_budget}")
+        if self.critic_cost_budget is not None:
+            if not self.critic_cost_budget > 0:
+                raise ValueError(f"critic_cost_budget must be > 0, got {self.critic_cost_budget}")
+            if not has_prices(self.critic, self.critic_options):
+                raise ValueError(
+                    f"--critic-cost-budget needs prices for {self.critic}: pass "
+                    "--critic-option price_input=P --critic-option price_output=P (per million "
+                    "prompt / completion tokens), or use --critic-budget QUERIES")
 
     def make_env(self, split: str, max_steps: int | None = None):
         """An environment of this run's task, protocol and scene (``max_steps``: a step
@@ -258,6 +290,14 @@ class RunConfig:
     @property
     def uses_critic(self) -> bool:
         return get_method(self.method).uses_critic
+
+    def answer_options(self) -> dict[str, Any]:
+        """The critic options that change its answers (none for a method without a critic)."""
+        if not self.uses_critic or not self.critic_options:
+            return {}
+        from vias.critics.options import answer_options
+
+        return answer_options(self.critic, self.critic_options)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -270,6 +310,14 @@ class RunConfig:
         data.pop("critic_offline")
         data.pop("critic_cache")
         data.pop("vis_share")
+        # what only the server and the bill see cannot change the results; a budget may, but
+        # a resumed run may be given a larger one (it goes on with what it has spent)
+        for name in ("critic_budget", "critic_cost_budget"):
+            data.pop(name)
+        data.pop("critic_options")
+        answers = self.answer_options()
+        if answers:  # configs without options keep the identity they had before options
+            data["critic_options"] = answers
         if not get_method(self.method).vis:  # what only VIS reads cannot change its results
             for name in VIS_FIELDS:
                 data["shaping"].pop(name)

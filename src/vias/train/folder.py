@@ -59,10 +59,16 @@ METRIC_COLUMNS = (
     "critic_failures",
     "critic_tokens",
     "critic_cost_usd",
+    "critic_requests",
+    "critic_unasked",
+    "critic_over_budget",
+    "critic_budget_left",
 )
 # Columns that may differ between two runs of one config: the clocks, and how many critic
-# answers came from the cache (a resumed run finds the answers its first attempt stored).
-NONDETERMINISTIC_COLUMNS = ("wall_time", "cpu_seconds", "critic_hits")
+# answers came from the cache (a resumed run finds the answers its first attempt stored) and
+# so what was requested and paid for.
+NONDETERMINISTIC_COLUMNS = ("wall_time", "cpu_seconds", "critic_hits", "critic_requests",
+                            "critic_tokens", "critic_cost_usd")
 
 
 LOCK_NAME = "run.lock"

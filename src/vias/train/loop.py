@@ -114,6 +114,9 @@ class Trainer:
         self.timer = PhaseTimer()  # CPU seconds per phase, saved in checkpoints and results
         critic = critic if critic is not None else self._make_critic()
         self.critic = None if critic is None else TimedCritic(critic, self.timer)
+        self.budget = getattr(critic, "budget", None)  # QueryBudget of a cached critic
+        if self.budget is not None and self.budget.on_reached is None:
+            self.budget.on_reached = self._say
         # counters and running figures, all saved in checkpoints
         self.step = 0
         self.episodes = 0
@@ -128,14 +131,20 @@ class Trainer:
     def _make_critic(self):
         if not self.method.uses_critic:
             return None
+        from vias.critics.budget import QueryBudget
+        from vias.critics.options import constructor_options
         from vias.critics.spec import make_critic
 
+        config = self.config
+        budget = QueryBudget(config.critic_budget, config.critic_cost_budget)
         critic = make_critic(
-            self.config.critic,
-            cache_path=self.config.critic_cache,
-            offline=self.config.critic_offline,
-            gamma=self.config.agent.gamma,
-            seed=self.config.seed,
+            config.critic,
+            cache_path=config.critic_cache,
+            offline=config.critic_offline,
+            gamma=config.agent.gamma,
+            seed=config.seed,
+            budget=budget if budget.limited else None,
+            **constructor_options(config.critic, config.critic_options),
         )  # checks the critic: an unreachable server or a missing key fails here
         return critic
 
@@ -161,6 +170,8 @@ class Trainer:
             self.writer.close()
         critic_stats = self._critic_stats()
         device = device_record(self.learner.device)  # empty on the CPU: its results unchanged
+        if critic_stats is not None:
+            self._say(_spent(critic_stats, self._budget_record()))
         folder.write_json(
             folder.result_path,
             {
@@ -169,6 +180,7 @@ class Trainer:
                 "episodes": self.episodes,
                 "final": self.rows[-1],
                 "critic": critic_stats,
+                "critic_budget": self._budget_record(),
                 "critic_config": None if self.critic is None else self.critic.config(),
                 "vis": self.vis_summary,
                 "wall_time": time.perf_counter() - self.started,
@@ -356,6 +368,7 @@ class Trainer:
                 "vis_summary": self.vis_summary,
                 "critic_stats": self._critic_stats(),
                 "agreement": self.agreement.state_dict(),
+                "critic_budget": self._budget_state(),
             })
 
     def _load_vis(self, saved: dict[str, Any]) -> None:
@@ -372,6 +385,7 @@ class Trainer:
         for name, value in (saved["critic_stats"] or {}).items():  # the queries VIS made
             if isinstance(value, int | float) and name != "ms_per_query":
                 self.critic_stats_before[name] = self.critic_stats_before.get(name, 0) + value
+        self._load_budget(saved.get("critic_budget"))  # as if this run had asked them
 
     def _pretrain_vis(self) -> None:
         shaping = self.config.shaping
@@ -552,7 +566,15 @@ class Trainer:
                 critic_failures=critic["failures"],
                 critic_tokens=critic["prompt_tokens"] + critic["completion_tokens"],
                 critic_cost_usd=critic["cost_usd"],
+                critic_requests=critic["requests"],
             )
+            budget = self._budget_record()
+            if budget is not None:
+                row.update(critic_unasked=budget["unasked"],
+                           critic_over_budget=int(budget["reached"]),
+                           critic_budget_left=(budget["queries_left"]
+                                               if budget["queries_left"] is not None
+                                               else budget["cost_left"]))
         self.rows.append(row)
         self.folder.write_metrics(self.rows)
         for tag, name in TENSORBOARD_TAGS.items():
@@ -563,6 +585,16 @@ class Trainer:
             progress.set_postfix(success=f"{result.success_rate:.2f}", refresh=False)
         elif self.step == 0:
             self._say(f"step 0: success rate {result.success_rate:.2f}")
+
+    def _budget_record(self) -> dict[str, Any] | None:
+        """The critic budget's limits and state (None without a budget)."""
+        if self.budget is None:
+            return None
+        cost_now = self.critic.inner_cost()
+        return {"queries": self.budget.queries, "cost": self.budget.cost,
+                **self.budget.state_dict(cost_now),
+                "queries_left": self.budget.queries_left(),
+                "cost_left": self.budget.cost_left(cost_now)}
 
     def _critic_stats(self) -> dict[str, Any] | None:
         """The critic's counters over the whole run, across resumes."""
@@ -604,9 +636,17 @@ class Trainer:
             "episode_step": self.episode_step,
             "query_every": self.query_every,
             "critic_stats": self._critic_stats(),
+            "critic_budget": self._budget_state(),
             "cpu_seconds": dict(self.timer.seconds),
         }
         self.folder.save_checkpoint(payload)
+
+    def _budget_state(self) -> dict[str, Any] | None:
+        return None if self.budget is None else self.budget.state_dict(self.critic.inner_cost())
+
+    def _load_budget(self, state: dict[str, Any] | None) -> None:
+        if self.budget is not None and state is not None:  # what was spent stays spent
+            self.budget.load_state_dict(state, self.critic.inner_cost())
 
     def _resume(self) -> int:
         saved = self.folder.load_checkpoint()  # or the previous one, when the latest is damaged
@@ -635,6 +675,7 @@ class Trainer:
         self.episode_step = saved["episode_step"]
         self.query_every = saved["query_every"]
         self.critic_stats_before = saved["critic_stats"] or {}
+        self._load_budget(saved.get("critic_budget"))
         self.timer.load(saved.get("cpu_seconds", {}))
         self.folder.write_metrics(self.rows)
         self._say(f"resumed {self.folder.path} at step {self.step}")
@@ -646,6 +687,21 @@ class Trainer:
     def _say(self, message: str) -> None:
         if not self.quiet:
             tqdm.write(message)
+
+
+def _spent(stats: dict[str, Any], budget: dict[str, Any] | None) -> str:
+    """The line a run ends with: what its critic answered and what that cost."""
+    unasked = budget["unasked"] if budget else 0
+    asked = stats["queries"] - stats["hits"] - unasked
+    text = (f"critic: {stats['queries']} queries, {stats['hits']} from the cache, {asked} "
+            f"asked ({stats['requests']} requests, {stats['failures']} failed)")
+    if budget and budget["reached"]:
+        text += f", {unasked} left unasked by the budget"
+    tokens = stats["prompt_tokens"] + stats["completion_tokens"]
+    if tokens:
+        text += (f"; {stats['prompt_tokens']} prompt + {stats['completion_tokens']} answer "
+                 f"tokens, cost {stats['cost_usd']:.4f}")
+    return text
 
 
 def _summary_writer(path: Path, purge_step: int | None):

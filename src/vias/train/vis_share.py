@@ -66,6 +66,12 @@ def vis_key(config: RunConfig) -> str:
             MEASURE_FIELDS if shaping.vis_trust_measure != "fit-consistency" else ())},
         "demos_sha256": hashlib.sha256(demos).hexdigest(),
     }
+    # in the key only where given, so keys made before critic options and budgets still hold
+    if config.answer_options():
+        payload["critic_options"] = config.answer_options()
+    for name in ("critic_budget", "critic_cost_budget"):
+        if getattr(config, name) is not None:
+            payload[name] = getattr(config, name)
     text = json.dumps(payload, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
