@@ -87,5 +87,6 @@ def test_reproduce_dry_run_prints_the_plans_queries(tmp_path, capsys):
     code = main(["reproduce", "--quick", "--critic", "minilm", "--critic-option", "tau=0.2",
                  "--critic-budget", "100", "--out", str(tmp_path / "runs"), "--dry-run"])
     printed = capsys.readouterr().out
-    assert code == 0 and "critic queries: about" in printed
-    assert not (tmp_path / "runs").exists()
+    assert code == 0  # six runs ask minilm (TDQN+VIAS and LLM-greedy, 3 seeds), 100 at most
+    assert "critic minilm (language model): about 600 queries left" in printed
+    assert not any((tmp_path / "runs").rglob("*.pt"))

@@ -117,11 +117,12 @@ def plan_seconds(runs: Sequence[RunSpec], rates: Rates) -> dict[str, float]:
 
 
 def critic_queries(config: RunConfig) -> int:
-    """The critic queries a run asks (the cache answers those already asked), estimated by
-    ``vias.train.queries.estimate_queries``."""
+    """The critic queries a run asks (the cache answers those already asked; a
+    ``critic_budget`` caps them), estimated by ``vias.train.queries.estimate_queries``."""
     from vias.train.queries import estimate_queries
 
-    return estimate_queries(config, cache_entries={}).total
+    total = estimate_queries(config, cache_entries={}).total
+    return total if config.critic_budget is None else min(total, config.critic_budget)
 
 
 def done_fraction(folder, config: RunConfig) -> float:
