@@ -162,3 +162,12 @@ def test_the_guide_lists_every_option_of_every_critic():
         kind = re.match(r"`(\w+)", section).group(1)
         listed = re.findall(r"^\| `(\w+)` \|", section, flags=re.M)
         assert listed == [o.key for o in OPTIONS[kind]], kind
+
+
+def test_critic_eval_checks_its_options_before_making_the_critic(capsys):
+    from vias.cli import main
+
+    assert main(["critic-eval", "--critic", "minilm", "--critic-option", "mode=json"]) == 2
+    assert "valid keys: tau, q_lo, q_hi, obs_weight" in capsys.readouterr().err
+    assert main(["critic-eval", "--critic", "openai:m", "--critic-option", "help=1"]) == 0
+    assert "api_key_env" in capsys.readouterr().out

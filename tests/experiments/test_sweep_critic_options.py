@@ -90,3 +90,9 @@ def test_reproduce_dry_run_prints_the_plans_queries(tmp_path, capsys):
     assert code == 0  # six runs ask minilm (TDQN+VIAS and LLM-greedy, 3 seeds), 100 at most
     assert "critic minilm (language model): about 600 queries left" in printed
     assert not any((tmp_path / "runs").rglob("*.pt"))
+
+
+def test_critic_options_are_not_overrides():
+    with pytest.raises(SweepError, match=r"\[critic\] table"):
+        SweepSpec.create(tasks="setup-table", methods="tdqn-vas", critics="minilm", seeds=0,
+                         overrides={"critic_options": {"tau": 0.2}})

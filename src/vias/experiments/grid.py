@@ -245,6 +245,9 @@ FIELDS = _field_table()
 
 def coerce_field(name: str, value: Any) -> Any:
     """``value`` converted to the type of config field ``name`` (SweepError if it cannot be)."""
+    if name == "critic_options":
+        raise SweepError("critic options go in the [critic] table or --critic-option "
+                         "KEY=VALUE, not in overrides")
     if name in AXES:
         raise SweepError(f"{name} is set by the sweep grid (tasks, methods, critics, seeds, "
                          "steps), not by overrides")
