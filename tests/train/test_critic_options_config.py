@@ -94,3 +94,15 @@ def test_query_estimate_counts_what_the_cache_holds(tmp_path, tiny):
         critic.score([critic_query(env, observation)])
     config = tiny(method="tdqn-vias", critic="minilm", critic_cache=str(cache))
     assert estimate_queries(config).cached_up_to == 1
+
+
+def test_vis_is_shared_only_between_runs_whose_critic_answers_alike(tiny):
+    from vias.train.vis_share import vis_key
+
+    plain = tiny(method="tdqn-vias", critic="openai:m")
+    served = tiny(method="tdqn-vias", critic="openai:m",
+                  critic_options={"base_url": "http://127.0.0.1:1/v1", "max_concurrency": 2})
+    hotter = tiny(method="tdqn-vias", critic="openai:m", critic_options={"temperature": 0.5})
+    limited = tiny(method="tdqn-vias", critic="openai:m", critic_budget=10)
+    assert vis_key(served) == vis_key(plain)
+    assert len({vis_key(plain), vis_key(hotter), vis_key(limited)}) == 3
