@@ -27,6 +27,12 @@ class Method:
     def uses_critic(self) -> bool:
         return self.vis or self.vas or self.rs or not self.learns
 
+    @property
+    def asks_in_training(self) -> bool:
+        """Whether training steps use the critic's answers (VAS's f, RS's rating); VIS alone
+        asks only before training."""
+        return self.learns and (self.vas or self.rs)
+
 
 METHODS: dict[str, Method] = {
     m.name: m

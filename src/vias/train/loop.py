@@ -255,7 +255,8 @@ class Trainer:
                 chosen = self.policy.select(q)
 
         f, f_admissible, rating, f_seen = math.nan, None, None, math.nan
-        if self.critic is not None and self.episode_step % self.query_every == 0:
+        asks = self.method.asks_in_training or self.config.agent.critic_trust == "agreement"
+        if self.critic is not None and asks and self.episode_step % self.query_every == 0:
             query = critic_query(env, observation)
             values = self.critic.score([query])[0]
             f_seen = float(values[chosen])

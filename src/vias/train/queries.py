@@ -129,7 +129,8 @@ def estimate_queries(config: RunConfig, *, cache_path: str | Path | None = None,
     if method.vis:
         vis = shaping.vis_observations + (shaping.vis_rounds - 1) * shaping.vis_round_observations
     training, interval = 0, None
-    if method.learns and config.steps:
+    asks = method.asks_in_training or config.agent.critic_trust == "agreement"
+    if asks and config.steps:
         interval = query_interval(round(optimal), shaping.query_every, shaping.query_fraction)
         training = math.ceil(config.steps / interval)
         if method.rs and _rates_by_prompt(config):
