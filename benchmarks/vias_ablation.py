@@ -1,7 +1,7 @@
 """Why does TDQN+VIAS trail its own half TDQN+VAS with a language-model critic? An ablation.
 
     python benchmarks/vias_ablation.py --out runs/vias-ablation [--seeds 0-2] [--tasks all]
-        [--arms all] [--steps 20000] [--workers 1] [--report-only DIR ...]
+        [--arms all] [--steps 20000] [--quick] [--workers 1] [--report-only DIR ...]
 
 Every arm is one change from today's defaults of TDQN+VIAS with minilm (or a reference
 method beside it), run on every task and seed under the paper protocol with the grid's
@@ -9,8 +9,11 @@ evaluation (every 1,000 steps, 30 test episodes), each arm a ``vias sweep`` of i
 ``OUT/ARM/``. Seeds run in order (every arm's seed 0 before any seed 1), so a stopped
 ablation has whole seeds; a rerun skips the finished runs and resumes the others. The table
 gives per arm and task the mean normalised AUC over the finished seeds (the final success in
-brackets) and how many seeds it holds. ``--report-only`` prints the table of run folders
-already made (a light copy, ``vias report --keep-data``) and trains nothing.
+brackets) and how many seeds it holds. ``--quick`` runs the arms on the main job's settings
+instead (``vias reproduce --quick``: Setup Table, 6,000 steps, 10 test episodes every 500
+steps, its smaller VIS collection), a few CPU minutes per run. ``--report-only`` prints the
+table of run folders already made (a light copy, ``vias report --keep-data``) and trains
+nothing.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import numpy as np
 
 from vias.experiments.analysis import load_runs, normalised_auc
 from vias.experiments.grid import parse_seeds
+from vias.experiments.reproduce import QUICK_OVERRIDES, QUICK_STEPS
 from vias.home.tasks import TASKS
 
 # The level control: minilm's mean answer over the tasks' test states is 0.24-0.27
@@ -55,15 +59,16 @@ ARMS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "vas-level": ("tdqn-vas", LEVEL, ()),
 }
 EVALUATION = ("eval_every=1000", "eval_episodes=30", "protocol=paper")
+QUICK_SETTINGS = (*(f"{key}={value}" for key, value in QUICK_OVERRIDES.items()), "protocol=paper")
 
 
 def sweep_command(arm: str, seed: int, tasks: str, steps: int, out: Path,
-                  workers: int) -> list[str]:
+                  workers: int, settings: tuple[str, ...] = EVALUATION) -> list[str]:
     method, critic, overrides = ARMS[arm]
     command = [sys.executable, "-m", "vias", "sweep", "--tasks", tasks, "--methods", method,
                "--critics", critic, "--seeds", str(seed), "--steps", str(steps),
                "--out", str(out), "--name", arm, "--workers", str(workers), "--quiet"]
-    for setting in (*EVALUATION, *overrides):
+    for setting in (*settings, *overrides):
         command += ["--set", setting]
     return command
 
@@ -97,7 +102,10 @@ def main() -> None:
     parser.add_argument("--tasks", default="all")
     parser.add_argument("--arms", default="all", help="'all' or a comma list of " +
                         ", ".join(ARMS))
-    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--steps", type=int, help="default: 20000, 6000 with --quick")
+    parser.add_argument("--quick", action="store_true",
+                        help="the main job's settings (Setup Table, 6,000 steps) instead of "
+                        "the paper's")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--report-only", nargs="*", metavar="DIR",
                         help="print the table of these folders (default: --out), train nothing")
@@ -107,13 +115,16 @@ def main() -> None:
     if unknown:
         parser.error(f"unknown arm(s) {unknown}; known: {', '.join(ARMS)}")
     out = Path(args.out)
+    steps = args.steps or (QUICK_STEPS if args.quick else 20000)
+    tasks = "setup-table" if args.quick and args.tasks == "all" else args.tasks
+    settings = QUICK_SETTINGS if args.quick else EVALUATION
     if args.report_only is not None:
         print("\n".join(table([Path(d) for d in args.report_only] or [out], arms)))
         return
     for seed in parse_seeds(args.seeds):
         for arm in arms:
             print(f"[seed {seed}] {arm}", flush=True)
-            subprocess.run(sweep_command(arm, seed, args.tasks, args.steps, out, args.workers),
+            subprocess.run(sweep_command(arm, seed, tasks, steps, out, args.workers, settings),
                            check=False)
             print("\n".join(table([out], arms)), flush=True)
 

@@ -87,3 +87,20 @@ def test_vias_ablation_reports_an_empty_folder_as_arms_without_runs(tmp_path):
     done = run_script("vias_ablation", "--report-only", str(tmp_path))
     assert done.returncode == 0, done.stderr
     assert "| vias | tdqn-vias minilm, (defaults) |" in done.stdout
+
+
+def test_vias_ablation_quick_runs_the_arms_on_the_main_jobs_settings():
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        import vias_ablation
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+    from vias.experiments.reproduce import QUICK_OVERRIDES
+
+    command = vias_ablation.sweep_command("trust-whole", 1, "setup-table", 3000, Path("out"), 1,
+                                          vias_ablation.QUICK_SETTINGS)
+    settings = [command[i + 1] for i, word in enumerate(command) if word == "--set"]
+    for key, value in QUICK_OVERRIDES.items():
+        assert f"{key}={value}" in settings
+    assert settings[-1] == "critic_trust=constant"  # the arm's change comes after the settings
+    assert command[command.index("--steps") + 1] == "3000"

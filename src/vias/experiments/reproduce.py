@@ -37,7 +37,7 @@ from vias.methods import PAPER_METHODS
 
 QUICK_OUT = "runs/reproduce-quick"
 FULL_OUT = "runs/reproduce"
-QUICK_STEPS = 3000
+QUICK_STEPS = 6000
 QUICK_ORACLE = "oracle:0.05"  # the critic of known quality beside the language model
 # the critics of known quality beside the language model in the full grid
 FULL_REFERENCE_CRITICS = ("oracle:0.05", "oracle:0.1", "random")
