@@ -12,10 +12,10 @@ from vias.home.tasks import PAPER, PROTOCOLS
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "reproduce",
-        help="run the paper's experiment and write its report (--quick: a few minutes)",
+        help="run the paper's experiment and write its report (--quick: about 8 minutes)",
         description="--quick: on Setup Table, 3 seeds, short runs: TDQN, TDQN+VIAS with the "
         "embedded critic (--critic, default minilm) and TDQN+VIAS with the planner oracle at "
-        "noise 0.05 (not a language model), LLM-greedy as reference (a few minutes on 2 "
+        "noise 0.05 (not a language model), LLM-greedy as reference (about 8 minutes on 2 "
         "cores). "
         "Without --quick: the paper's Figure 2 grid (3 tasks x 5 methods x 10 seeds x 20000 "
         "steps, 30 evaluation episodes every 1000 steps), with TDQN+VIAS and LLM-greedy "
@@ -24,7 +24,8 @@ def register(subparsers) -> None:
         "--set batch_size=64 gives the committed grid of docs/results/paper exactly. "
         "Reruns skip finished runs and resume interrupted ones.",
     )
-    parser.add_argument("--quick", action="store_true", help="the few-minute version")
+    parser.add_argument("--quick", action="store_true",
+                        help="the 8-minute version (Setup Table, 3 seeds x 6,000 steps)")
     parser.add_argument("--out", help="runs folder (default runs/reproduce-quick with "
                         "--quick, runs/reproduce without)")
     parser.add_argument("--critic", default="minilm", help="critic spec (default minilm); "

@@ -3,7 +3,7 @@
 - ``quick``: on Setup Table, 3 seeds, short runs evaluated often: TDQN, TDQN+VIAS with the
   embedded critic (minilm) and TDQN+VIAS with the planner oracle at noise 0.05 (a critic of
   known quality, not a language model), on the same seeds, plus LLM-greedy (each critic
-  alone) as references: a few minutes on 2 cores. A new user sees what the method does
+  alone) as references: about 8 minutes on 2 cores. A new user sees what the method does
   with a good critic and what the embedded one gives, not the paper's final numbers.
 - full: the paper's Figure 2 grid, 3 tasks x the paper's 5 methods x 10 seeds, 20,000
   steps, evaluation every 1,000 steps on 30 instances, minilm, plus LLM-greedy; beside it
