@@ -77,19 +77,24 @@ def sample_states(task: str, count: int, seed: int = 0, split: str = "test",
 
 def spearman(a: np.ndarray, b: np.ndarray) -> float:
     """Rank correlation with average ranks for ties; NaN when either side is constant."""
-    ra, rb = _ranks(a), _ranks(b)
-    if ra.std() == 0 or rb.std() == 0:
+    ra, rb = _ranks(np.asarray(a, dtype=float)), _ranks(np.asarray(b, dtype=float))
+    ra, rb = ra - ra.mean(), rb - rb.mean()
+    if not ra.any() or not rb.any():
         return float("nan")
-    return float(np.corrcoef(ra, rb)[0, 1])
+    return float(ra @ rb / np.sqrt((ra @ ra) * (rb @ rb)))
 
 
 def _ranks(values: np.ndarray) -> np.ndarray:
+    """Ranks 0..n-1, ties given their mean rank (as Spearman's rho needs)."""
     order = np.argsort(values, kind="stable")
     ranks = np.empty(len(values))
     ranks[order] = np.arange(len(values), dtype=float)
-    for value in np.unique(values):
-        tied = values == value
-        ranks[tied] = ranks[tied].mean()
+    sorted_values = values[order]
+    starts = np.flatnonzero(np.r_[True, sorted_values[1:] != sorted_values[:-1]])
+    ends = np.r_[starts[1:], len(values)]
+    for start, end in zip(starts, ends, strict=True):
+        if end - start > 1:
+            ranks[order[start:end]] = (start + end - 1) / 2.0
     return ranks
 
 

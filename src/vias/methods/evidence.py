@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from vias.critics.evaluation import spearman
+
 
 def _keys(tokens: torch.Tensor, lengths: torch.Tensor) -> list[bytes]:
     """The identity of each padded row: its tokens' bytes (as the tokenizer's int64 arrays)."""
@@ -97,28 +99,11 @@ def discounted_returns(rewards: Sequence[float], gamma: float) -> np.ndarray:
     return returns
 
 
-def _ranks(values: np.ndarray) -> np.ndarray:
-    """Ranks 0..n-1, ties given their mean rank (as Spearman's rho needs)."""
-    order = np.argsort(values, kind="stable")
-    ranks = np.empty(len(values))
-    ranks[order] = np.arange(len(values), dtype=float)
-    sorted_values = values[order]
-    starts = np.flatnonzero(np.r_[True, sorted_values[1:] != sorted_values[:-1]])
-    ends = np.r_[starts[1:], len(values)]
-    for start, end in zip(starts, ends, strict=True):
-        if end - start > 1:
-            ranks[order[start:end]] = (start + end - 1) / 2.0
-    return ranks
-
-
 def rank_correlation(x: Sequence[float], y: Sequence[float]) -> float:
     """Spearman's rho of paired samples; NaN when either side is constant or < 3 pairs."""
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+    if len(x) < 3:
         return float("nan")
-    rx, ry = _ranks(x), _ranks(y)
-    rx, ry = rx - rx.mean(), ry - ry.mean()
-    return float(rx @ ry / np.sqrt((rx @ rx) * (ry @ ry)))
+    return spearman(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
 
 
 def agreement_weight(rho: float, tolerance: float) -> float:

@@ -59,6 +59,7 @@ from vias.train.build import build_learner
 from vias.train.config import RunConfig
 from vias.train.evaluate import evaluate
 from vias.train.folder import RunFolder
+from vias.train.queries import asks_in_training
 from vias.train.timing import PhaseTimer, TimedCritic
 from vias.train.vis_share import VisShare, vis_key
 
@@ -111,6 +112,8 @@ class Trainer:
         # from VIS's collection and the training episodes, and the weight it last gave
         self.agreement = evidence.ReturnAgreement(agent.gamma)
         self.agreement_weight = 1.0
+        self.tracks_agreement = agent.critic_trust == "agreement"
+        self.asks_in_training = asks_in_training(self.method, config)
         self.timer = PhaseTimer()  # CPU seconds per phase, saved in checkpoints and results
         critic = critic if critic is not None else self._make_critic()
         self.critic = None if critic is None else TimedCritic(critic, self.timer)
@@ -255,8 +258,8 @@ class Trainer:
                 chosen = self.policy.select(q)
 
         f, f_admissible, rating, f_seen = math.nan, None, None, math.nan
-        asks = self.method.asks_in_training or self.config.agent.critic_trust == "agreement"
-        if self.critic is not None and asks and self.episode_step % self.query_every == 0:
+        if (self.critic is not None and self.asks_in_training
+                and self.episode_step % self.query_every == 0):
             query = critic_query(env, observation)
             values = self.critic.score([query])[0]
             f_seen = float(values[chosen])
@@ -287,7 +290,7 @@ class Trainer:
         next_observation, reward, terminated, truncated, next_info = env.step(
             info["admissible"][chosen]
         )
-        if self.config.agent.critic_trust == "agreement":
+        if self.tracks_agreement:
             self.agreement.add_step(f_seen, reward, terminated or truncated)
         if self.method.rs:
             reward = shaped_reward(reward, rating, self.config.shaping.rs_eta)

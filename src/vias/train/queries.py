@@ -107,6 +107,12 @@ class QueryEstimate:
                 "budget": self.budget, "to_ask": self.to_ask}
 
 
+def asks_in_training(method, config: RunConfig) -> bool:
+    """Whether a run asks its critic during training: where an answer is used (VAS, RS, the
+    agreement trust, which ranks the answers beside the returns)."""
+    return method.asks_in_training or config.agent.critic_trust == "agreement"
+
+
 def estimate_queries(config: RunConfig, *, cache_path: str | Path | None = None,
                      cache_entries: dict[str, int] | None = None) -> QueryEstimate:
     """The queries of the run of ``config`` (see the module docstring). ``cache_entries``
@@ -129,8 +135,7 @@ def estimate_queries(config: RunConfig, *, cache_path: str | Path | None = None,
     if method.vis:
         vis = shaping.vis_observations + (shaping.vis_rounds - 1) * shaping.vis_round_observations
     training, interval = 0, None
-    asks = method.asks_in_training or config.agent.critic_trust == "agreement"
-    if asks and config.steps:
+    if asks_in_training(method, config) and config.steps:
         interval = query_interval(round(optimal), shaping.query_every, shaping.query_fraction)
         training = math.ceil(config.steps / interval)
         if method.rs and _rates_by_prompt(config):
