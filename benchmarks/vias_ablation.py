@@ -3,8 +3,10 @@
     python benchmarks/vias_ablation.py --out runs/vias-ablation [--seeds 0-2] [--tasks all]
         [--arms all] [--steps 20000] [--quick] [--workers 1] [--report-only DIR ...]
 
-Every arm is one change from today's defaults of TDQN+VIAS with minilm (or a reference
-method beside it), run on every task and seed under the paper protocol with the grid's
+Every arm is one change from the defaults the ablation was designed on (``BASE``: the
+consistency trust and VIS's fit shrunk towards the fresh network, the defaults until the
+evidence trust) of TDQN+VIAS with minilm (or a reference method beside it); the arm
+``evidence`` is today's default, which the ablation led to, run on every task and seed under the paper protocol with the grid's
 evaluation (every 1,000 steps, 30 test episodes), each arm a ``vias sweep`` of its own under
 ``OUT/ARM/``. Seeds run in order (every arm's seed 0 before any seed 1), so a stopped
 ablation has whole seeds; a rerun skips the finished runs and resumes the others. The table
@@ -35,7 +37,12 @@ from vias.home.tasks import TASKS
 # ranks nothing.
 LEVEL = "constant:0.25"
 
-# arm -> (method, critic, overrides): each VIAS arm differs from `vias` in one setting, but
+# The defaults the arms are one change from: those of when the ablation was designed (the
+# committed light copies ran on them), spelled out so that an arm stays what it ran as.
+BASE = ("critic_trust=consistency", "vis_prior=network")
+
+# arm -> (method, critic, overrides over BASE): each VIAS arm differs from `vias` in one
+# setting, but
 # for three pairs: the trust measured by the critic's agreement with the returns, the trust
 # switched off whole (the paper's VIAS) and the two settings that each lifted VIAS with
 # minilm alone, together.
@@ -57,6 +64,9 @@ ARMS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "vas-taken": ("tdqn-vias", "minilm", ("vas_actions=taken",)),
     "vias-level": ("tdqn-vias", LEVEL, ()),
     "vas-level": ("tdqn-vas", LEVEL, ()),
+    # today's default: the critic's level kept, VAS weighed by the agreement, D_init by the
+    # residual
+    "evidence": ("tdqn-vias", "minilm", ("critic_trust=evidence", "vis_prior=critic")),
 }
 EVALUATION = ("eval_every=1000", "eval_episodes=30", "protocol=paper")
 QUICK_SETTINGS = (*(f"{key}={value}" for key, value in QUICK_OVERRIDES.items()), "protocol=paper")
@@ -65,10 +75,12 @@ QUICK_SETTINGS = (*(f"{key}={value}" for key, value in QUICK_OVERRIDES.items()),
 def sweep_command(arm: str, seed: int, tasks: str, steps: int, out: Path,
                   workers: int, settings: tuple[str, ...] = EVALUATION) -> list[str]:
     method, critic, overrides = ARMS[arm]
+    changed = {setting.split("=")[0] for setting in overrides}
+    base = tuple(setting for setting in BASE if setting.split("=")[0] not in changed)
     command = [sys.executable, "-m", "vias", "sweep", "--tasks", tasks, "--methods", method,
                "--critics", critic, "--seeds", str(seed), "--steps", str(steps),
                "--out", str(out), "--name", arm, "--workers", str(workers), "--quiet"]
-    for setting in (*settings, *overrides):
+    for setting in (*settings, *base, *overrides):
         command += ["--set", setting]
     return command
 
@@ -90,7 +102,7 @@ def table(roots: list[Path], arms: list[str]) -> list[str]:
             finals = [float(run.success[-1]) for run in mine]
             cells.append(f"{np.mean(aucs):.2f} ({np.mean(finals):.2f}) [{len(mine)}]")
         method, critic, overrides = ARMS[arm]
-        change = ", ".join(overrides) or "(defaults)"
+        change = ", ".join(overrides) or "(the base)"
         lines.append(f"| {arm} | {method} {critic}, {change} | " + " | ".join(cells) + " |")
     return lines
 

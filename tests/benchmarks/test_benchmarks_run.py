@@ -18,7 +18,7 @@ HELDOUT = ROOT / "docs" / "results" / "heldout"
 MAINTAINED = (
     "env_speed", "agent_speed", "grid_speed", "update_speed", "critic_speed", "textworld_speed",
     "learning_check", "same_bits", "paper_tables", "seed_aucs", "critic_quality_table",
-    "heldout_cost", "grid_acceptance", "vias_ablation", "critic_levels",
+    "heldout_cost", "grid_acceptance", "vias_ablation", "critic_levels", "halves_acceptance",
 )
 
 
@@ -70,6 +70,20 @@ def test_grid_acceptance_checks_the_committed_grid():
     assert "| prepare-food | oracle:0.1 | 0,1 |" in done.stdout
 
 
+def test_halves_acceptance_fails_the_committed_grids_vias_and_passes_it_against_itself():
+    """The committed grid (the consistency trust) read as the halves' runs: its VIAS with
+    minilm trails VAS on Prepare Food by 0.16, a failed check; its oracle cells are the
+    grid's own, no lower; it has no TDQN+VIS with random, so that row has no seed."""
+    done = run_script("halves_acceptance", str(PAPER / "data"), "--seeds", "0-2")
+    assert done.returncode == 0, done.stderr
+    rows = {tuple(cell.strip() for cell in line.split("|")[1:3]): line
+            for line in done.stdout.splitlines() if line.startswith("| ")}
+    assert "FAIL halves" in rows[("prepare-food", "minilm")]
+    assert "(VAS)" in rows[("prepare-food", "minilm")]
+    assert "| 0 |" in rows[("prepare-food", "random")]
+    assert "+0.000 | 0.033 | pass |" in rows[("turn-on-tv", "oracle:0.1")]
+
+
 def test_heldout_cost_sets_the_two_committed_grids_side_by_side():
     done = run_script("heldout_cost", str(PAPER / "data"), str(HELDOUT / "data"),
                       "--seeds", "0-1")
@@ -86,7 +100,7 @@ def test_critic_quality_table_reads_the_committed_grid():
 def test_vias_ablation_reports_an_empty_folder_as_arms_without_runs(tmp_path):
     done = run_script("vias_ablation", "--report-only", str(tmp_path))
     assert done.returncode == 0, done.stderr
-    assert "| vias | tdqn-vias minilm, (defaults) |" in done.stdout
+    assert "| vias | tdqn-vias minilm, (the base) |" in done.stdout
 
 
 def test_vias_ablation_quick_runs_the_arms_on_the_main_jobs_settings():
@@ -103,4 +117,6 @@ def test_vias_ablation_quick_runs_the_arms_on_the_main_jobs_settings():
     for key, value in QUICK_OVERRIDES.items():
         assert f"{key}={value}" in settings
     assert settings[-1] == "critic_trust=constant"  # the arm's change comes after the settings
+    assert "critic_trust=consistency" not in settings  # it replaces the base's setting
+    assert "vis_prior=network" in settings  # and keeps the base's others
     assert command[command.index("--steps") + 1] == "3000"

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from vias.experiments.grid import expand_parts, load_sweep_parts
-from vias.experiments.reproduce import full_plan
+from vias.experiments.reproduce import COMMITTED_GRID_SETTINGS, full_plan
 from vias.train.config import RunConfig
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"
@@ -42,13 +42,21 @@ def test_a_shipped_config_is_its_committed_grid_run_for_run(name):
     assert planned == committed
 
 
-def test_reproduce_at_the_committed_batch_is_the_paper_grid():
-    """`vias reproduce --set batch_size=64` and `vias sweep --config paper-grid` run the same
-    runs with the same config (the folder layout aside: paper-grid names its folder)."""
+def test_reproduce_at_the_committed_settings_is_the_paper_grid():
+    """`vias reproduce --set batch_size=64 --set critic_trust=consistency --set
+    vis_prior=network` and `vias sweep --config paper-grid` run the same runs with the same
+    config (the folder layout aside: paper-grid names its folder), and those configs are the
+    committed runs' own."""
     grid = {run.path: run.config.identity() for run in expand_parts(load_sweep_parts(
         "paper-grid"))}
     plan = {run.path: run.config.identity()
-            for run in full_plan(overrides={"batch_size": 64}).runs()}
+            for run in full_plan(overrides=COMMITTED_GRID_SETTINGS).runs()}
     assert plan == grid
+    for run in expand_parts(load_sweep_parts("paper-grid")):
+        saved = COMMITTED["paper-grid"] / run.path / "config.json"
+        committed = RunConfig.from_dict(json.loads(saved.read_text()))
+        for name, value in COMMITTED_GRID_SETTINGS.items():
+            where = committed.agent if hasattr(committed.agent, name) else committed.shaping
+            assert getattr(where, name) == value, (run.path, name)
     today = full_plan().runs()
     assert {run.config.agent.batch_size for run in today} == {RunConfig().agent.batch_size}

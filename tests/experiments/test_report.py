@@ -69,6 +69,12 @@ def test_report_of_a_real_sweep(swept, tmp_path):
                    zip(group["low"], group["mean"], group["high"], strict=True))
     vias = next(g for g in groups if g["method"] == "tdqn-vias")
     assert vias["critic_usage"]["queries"] > 0
+    # the weights each run gave the critic's terms, as the runs recorded them
+    runs = sorted((Path(swept) / "setup-table" / "tdqn-vias" / "oracle-0.05").glob("seed*"))
+    recorded = [json.loads((run / "result.json").read_text())["vis"] for run in runs]
+    assert [w["init"] for w in vias["critic_weights"]] == [r["critic_trust"] for r in recorded]
+    assert [w["vas"] for w in vias["critic_weights"]] == [r["critic_vas_trust"] for r in recorded]
+    assert "Critic weights" in markdown and "VAS weight" in markdown
     # the missing runs of seed 2, and the commands
     missing = result.summary["sections"][0]["missing"]
     assert sorted(missing) == ["setup-table/tdqn-vias/oracle-0.05/seed2: not started",

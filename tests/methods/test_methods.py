@@ -8,6 +8,7 @@ from vias.agent.policy import score_actions
 from vias.critics.oracle import OracleCritic
 from vias.home.env import HouseholdEnv
 from vias.methods import METHODS, PAPER_METHODS, get_method
+from vias.methods.evidence import agreement_weight
 from vias.methods.rs import shaped_reward
 from vias.methods.vas import query_interval
 from vias.methods.vis import collect, consistency_trust, critic_query, init_buffer, pretrain
@@ -235,7 +236,7 @@ def test_a_critic_whose_values_are_not_returns_is_trusted_less(tmp_path, tiny):
     assert trainer.vis_summary["critic_trust"] == 1.0
 
 
-@pytest.mark.parametrize("kind", ["consistency", "consistency-init"])
+@pytest.mark.parametrize("kind", ["consistency", "consistency-init", "evidence"])
 def test_consistency_init_fades_d_init_and_keeps_vas_whole(tmp_path, tiny, kind):
     from vias.train.loop import Trainer
 
@@ -253,8 +254,10 @@ def test_consistency_init_fades_d_init_and_keeps_vas_whole(tmp_path, tiny, kind)
     trainer.run()
     trust = trainer.vis_summary["critic_trust"]
     assert 0 < trust < 0.5 and seen
-    expected_vas = 1.0 if kind == "consistency-init" else trust
+    # a noisy planner ranks with the returns: the evidence keeps VAS whole
+    expected_vas = trust if kind == "consistency" else 1.0
     assert set(seen) == {(trust, expected_vas)}
+    assert trainer.vis_summary["critic_vas_trust"] == expected_vas
 
 
 def test_vis_trust_shrinks_the_fit_towards_the_fresh_value_by_the_critics_trust(tmp_path, tiny):
@@ -323,15 +326,14 @@ def test_vis_prior_critic_shrinks_the_same_fit_towards_the_critics_mean_answer(t
     assert abs(fitted_mean - answers.mean()) < abs(fitted_mean - network.vis_summary["vis_prior"])
 
 
-def test_vis_prior_is_checked_and_enters_the_vis_share_key_only_when_changed(tiny):
+def test_vis_prior_is_checked_and_enters_the_vis_share_key(tiny):
     from vias.train.vis_share import vis_key
 
     config = tiny(method="tdqn-vis", critic="oracle:0.3")
-    default_key = vis_key(config)
+    assert config.shaping.vis_prior == "critic"  # the default
+    critic_key = vis_key(config)
     config.shaping.vis_prior = "network"
-    assert vis_key(config) == default_key
-    config.shaping.vis_prior = "critic"
-    assert vis_key(config) != default_key
+    assert vis_key(config) != critic_key
     config.shaping.vis_prior = "zero"
     with pytest.raises(ValueError, match="vis_prior must be one of network, critic"):
         config.shaping.validate()
@@ -526,5 +528,55 @@ def test_agreement_is_off_the_default_and_reported_beside_the_weight(tmp_path, t
 
     train(tiny(method="tdqn-vias", critic="oracle:0.3", steps=80), tmp_path / "run", quiet=True)
     rows = RunFolder(tmp_path / "run").read_metrics()
-    assert all(row["critic_agreement"] == "" for row in rows)  # measured only when it weighs
+    assert all(row["critic_agreement"] == "" for row in rows)  # renewed only when it weighs
     assert 0 < float(rows[-1]["critic_weight"]) < 0.5  # the default trust: the residual's
+    assert float(rows[-1]["vas_weight"]) == 1.0  # a noisy planner's ranking does not harm
+
+
+def test_the_evidence_trust_keeps_a_helpful_critics_vas_and_turns_down_a_harmful_one(
+        tmp_path, tiny):
+    """The default: VAS's lambda follows the critic's agreement with VIS's returns, Eq. 3's
+    term on D_init its residual; the weights are recorded at every evaluation."""
+    from vias.train.folder import RunFolder
+    from vias.train.loop import Trainer
+
+    summaries, rows = {}, {}
+    for name, critic in (("oracle", OracleCritic()), ("anti", _AntiOracle())):
+        config = tiny(method="tdqn-vias", critic="oracle", steps=160, eval_every=80)
+        assert config.agent.critic_trust == "evidence"
+        config.shaping.vis_epsilon, config.shaping.vis_observations = 1.0, 200
+        trainer = Trainer(config, tmp_path / name, quiet=True, critic=critic)
+        trainer.run()
+        summaries[name] = trainer.vis_summary
+        rows[name] = RunFolder(tmp_path / name).read_metrics()
+    oracle, anti = summaries["oracle"], summaries["anti"]
+    assert oracle["critic_vas_trust"] == 1.0 and anti["critic_vas_trust"] < 0.5
+    for summary in (oracle, anti):
+        assert summary["critic_trust"] == pytest.approx(
+            consistency_trust(summary["critic_consistency"], 0.1))
+        assert summary["critic_vas_trust"] == pytest.approx(
+            agreement_weight(summary["critic_agreement"], 0.2))
+    for name, summary in summaries.items():  # measured once: the same weights at every row
+        for column, weight in (("vas_weight", "critic_vas_trust"),
+                               ("critic_weight", "critic_trust")):
+            recorded = [float(row[column]) for row in rows[name]]
+            assert recorded == pytest.approx([summary[weight]] * len(recorded), rel=1e-5)
+
+
+def test_without_vis_the_evidence_trust_leaves_vas_whole(tmp_path, tiny):
+    from vias.train.folder import RunFolder
+    from vias.train.loop import Trainer
+
+    trainer = Trainer(tiny(method="tdqn-vas", critic="oracle:0.3", steps=80, eval_every=40),
+                      tmp_path, quiet=True, critic=_AntiOracle())
+    seen = []
+    update = trainer.learner.update
+
+    def recording(batch, init=None, trust=1.0, pairs=None, vas_trust=None):
+        seen.append((trust, vas_trust))
+        return update(batch, init, trust, pairs, vas_trust)
+
+    trainer.learner.update = recording
+    trainer.run()
+    assert seen and set(seen) == {(1.0, 1.0)}  # nothing was measured, so nothing fades
+    assert {float(row["vas_weight"]) for row in RunFolder(tmp_path).read_metrics()} == {1.0}

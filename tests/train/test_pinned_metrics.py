@@ -22,20 +22,23 @@ COLUMNS = ("success_rate", "mean_return", "mean_length", "loss", "td_loss", "vas
            "init_loss", "mean_q")
 # repinned when the defaults changed: TD warm-up, TD on the action value, the averaged greedy
 # policy (docs/design/onset-dip.md); then VIS's fitted values shrunk by their trust (vis_trust;
-# this short VIS fits poorly, so its values shrink far, mean_q 0.75 -> 0.25;
 # docs/design/critic-trust.md); then VIS ending with the average of its weights (vis_averaging
-# 0.01; docs/design/learner.md)
+# 0.01; docs/design/learner.md); then the evidence trust (critic_trust = evidence: VAS's
+# lambda whole for a critic whose ranking agrees with the returns, as this oracle's does) and
+# the fit shrunk towards the critic's mean answer (vis_prior = critic: this short VIS fits
+# poorly and shrinks far, so mean_q sits near the oracle's mean answer, 0.21 -> 0.71;
+# docs/design/vias-ablation.md)
 PINNED: list[dict[str, float | None]] = [
     {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0, "loss": None,
      "td_loss": None, "vas_loss": None, "init_loss": None, "mean_q": None},
     {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0,
-     "loss": 0.008306870272812935, "td_loss": 0.0004149200881679113,
-     "vas_loss": 0.0914813386133084, "init_loss": 0.0016902590410049574,
-     "mean_q": 0.2098205456366906},
+     "loss": 0.0070318898651748896, "td_loss": 0.0012934016502605607,
+     "vas_loss": 0.006762577113337242, "init_loss": 0.0017029427432974514,
+     "mean_q": 0.7104945457898654},
     {"success_rate": 0.0, "mean_return": 0.0, "mean_length": 30.0,
-     "loss": 0.005371590661816299, "td_loss": 0.00016484683197631967,
-     "vas_loss": 0.10424907982349396, "init_loss": 0.0008196746383327991,
-     "mean_q": 0.2129856052994728},
+     "loss": 0.003800541781820357, "td_loss": 0.0009573266201186925,
+     "vas_loss": 0.005401097037829459, "init_loss": 0.0008345137460855767,
+     "mean_q": 0.7058190047740937},
 ]
 
 

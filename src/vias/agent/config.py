@@ -14,7 +14,7 @@ POLICIES = ("softmax", "epsilon_greedy", "greedy")
 BETA_SCHEDULES = ("constant", "adaptive")
 CRITIC_FITS = ("action", "heads")
 VAS_ACTIONS = ("taken", "admissible")
-TRUST_KINDS = ("consistency", "constant", "consistency-init", "agreement")
+TRUST_KINDS = ("evidence", "consistency", "constant", "consistency-init", "agreement")
 CRITIC_DECAYS = ("constant", "visits", "schedule")
 HEAD_KINDS = ("conditioned", "independent")
 
@@ -106,13 +106,16 @@ class AgentConfig:
     )
     init_batch: int = _training("D_init observations (all their actions) per update, >= 1", 16)
     critic_trust: str = _training(
-        "\"consistency\": the critic's terms in training (lambda, init_weight) x "
-        "exp(-(e / trust_tolerance)^2), e its own Bellman residual over VIS's "
-        "collection (values that are not returns fade); \"consistency-init\": only "
-        "init_weight fades so, VAS's lambda stays whole; \"agreement\": x the critic's "
-        "agreement with the returns the agent observes (agreement_tolerance), measured on "
-        "VIS's collection and again at every evaluation; \"constant\": as given",
-        "consistency",
+        "\"evidence\": each of the critic's terms weighed by the evidence against it, "
+        "measured on VIS's collection: VAS's lambda x the critic's agreement weight "
+        "(agreement_tolerance: 1 unless its ranking goes against the returns the agent "
+        "observes), Eq. 3's init_weight on D_init x exp(-(e / trust_tolerance)^2), e its "
+        "own Bellman residual (answers that are not returns fade); \"consistency\": both "
+        "terms x that residual's factor; \"consistency-init\": only init_weight fades so, "
+        "VAS's lambda stays whole; \"agreement\": both terms x the agreement weight, "
+        "measured on VIS's collection and again at every evaluation; \"constant\": as "
+        "given. Without VIS (TDQN+VAS) nothing is measured and the terms stay whole",
+        "evidence",
     )
     agreement_tolerance: float = _help(
         "agreement: the critic's weight is 1 while the rank correlation of its answers with "

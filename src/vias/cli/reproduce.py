@@ -21,7 +21,8 @@ def register(subparsers) -> None:
         "steps, 30 evaluation episodes every 1000 steps), with TDQN+VIAS and LLM-greedy "
         "with oracle:0.05, oracle:0.1 and random beside it, run seed by seed (about 19 CPU "
         "hours: 9-10 hours on 2 cores; --dry-run estimates it on this machine). "
-        "--set batch_size=64 gives the committed grid of docs/results/paper exactly. "
+        "--set batch_size=64 --set critic_trust=consistency --set vis_prior=network gives "
+        "the committed grid of docs/results/paper exactly. "
         "Reruns skip finished runs and resume interrupted ones.",
     )
     parser.add_argument("--quick", action="store_true",

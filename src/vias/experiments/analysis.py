@@ -61,6 +61,17 @@ class Run:
     def key(self) -> tuple[str, str, str | None, tuple]:
         return (self.config.task, self.config.method, self.critic, self.variant)
 
+    def critic_weights(self) -> dict[str, float]:
+        """What VIS measured of the critic and the weights the run gave its terms
+        (result.json's ``vis``; empty without VIS): the Bellman residual, the rank agreement
+        with the returns, the factors of Eq. 3's term on D_init and of VAS's lambda, the
+        fit's shrink. A run made before a measure existed lacks it."""
+        summary = (self.result or {}).get("vis") or {}
+        names = {"residual": "critic_consistency", "agreement": "critic_agreement",
+                 "init": "critic_trust", "vas": "critic_vas_trust", "fit": "vis_value_trust"}
+        return {name: float(summary[key]) for name, key in names.items()
+                if isinstance(summary.get(key), int | float)}
+
     def critic_usage(self) -> dict[str, float]:
         """The critic's counters over the whole run (result.json, else the last row)."""
         stats = (self.result or {}).get("critic") if self.result else None

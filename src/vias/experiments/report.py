@@ -608,6 +608,36 @@ def critic_usage(section: Section) -> Table:
     return Table(headers, rows)
 
 
+WEIGHT_COLUMNS = (("residual", "Bellman residual"), ("agreement", "rank agreement"),
+                  ("init", "D_init weight"), ("vas", "VAS weight"), ("fit", "VIS fit shrink"))
+
+
+def critic_weights(section: Section) -> Table:
+    """Per arm with VIS, what it measured of its critic and the weights its runs used: mean
+    over the runs, [min, max] where they differ."""
+    headers = ["task", "method", "critic", "runs"] + [title for _, title in WEIGHT_COLUMNS]
+    rows = []
+    for group in section.groups:
+        measured = [run.critic_weights() for run in group.runs]
+        measured = [weights for weights in measured if weights]
+        if group.critic is None or not measured:
+            continue
+        cells = []
+        for name, _ in WEIGHT_COLUMNS:
+            values = np.array([weights[name] for weights in measured if name in weights])
+            values = values[np.isfinite(values)]
+            if not len(values):
+                cells.append("—")
+            elif values.min() == values.max():
+                cells.append(f"{values[0]:.3f}")
+            else:
+                cells.append(f"{values.mean():.3f} [{values.min():.3f}, {values.max():.3f}]")
+        rows.append([TASKS[group.task].title if group.task in TASKS else group.task,
+                     group.label.split(" [")[0], critic_label(group.critic),
+                     str(len(measured)), *cells])
+    return Table(headers, rows)
+
+
 def _missing_states(section: Section) -> dict[str, str]:
     """Expected runs (sweep.json) that are absent, unfinished or damaged, and damaged runs
     the sweeps did not expect: path -> what is known."""
@@ -748,6 +778,7 @@ def _group_summary(group: Aggregate, ratio: str) -> dict[str, Any]:
         "final_std": group.final_std,
         "ratio_to_tdqn_0.9": ratio,
         "critic_usage": group.critic_usage() if group.critic else None,
+        "critic_weights": [run.critic_weights() for run in group.runs] if group.critic else None,
     }
 
 
@@ -870,6 +901,14 @@ def write_report(
         statistics_tables.extend(tables)
         curve = _curve_blocks(section, out)
         blocks.extend(curve)
+        weights = critic_weights(section)
+        if weights.rows:
+            blocks.append(("h3", "Critic weights"))
+            blocks.append(("p", "What VIS measured of the critic over its collection and the "
+                                "factors the runs gave its terms in training (result.json's "
+                                "vis; design/critic-trust.md): mean over the runs [min, max]; "
+                                "— where a run did not measure it."))
+            blocks.append(("table", weights))
         usage = critic_usage(section)
         if usage.rows:
             blocks.append(("h3", "Critic usage"))

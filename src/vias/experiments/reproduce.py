@@ -16,7 +16,8 @@ options and budgets (``critic_options``, ``critic_settings``: ``critic_budget`` 
 known quality beside it.
 
 Both take ``overrides`` (``vias reproduce --set FIELD=VALUE``) over their own settings: the
-full plan with ``batch_size=64`` is the committed grid of docs/results/paper exactly (the
+full plan with ``COMMITTED_GRID_SETTINGS`` (TD batch 64, the consistency trust and the fresh
+network's prior it ran with) is the committed grid of docs/results/paper exactly (the
 shipped config ``paper-grid``).
 
 Both are ordinary sweeps (rerunning skips finished runs and resumes interrupted ones),
@@ -42,6 +43,11 @@ QUICK_ORACLE = "oracle:0.05"  # the critic of known quality beside the language 
 # the critics of known quality beside the language model in the full grid
 FULL_REFERENCE_CRITICS = ("oracle:0.05", "oracle:0.1", "random")
 FULL_STEPS = 20_000
+# the committed grid of docs/results/paper ran at TD batch 64 (the default is now 32), with the
+# consistency trust and VIS's fit shrunk towards the fresh network (the defaults until the
+# evidence trust and the critic's level)
+COMMITTED_GRID_SETTINGS = {"batch_size": 64, "critic_trust": "consistency",
+                           "vis_prior": "network"}
 QUICK_OVERRIDES = {
     "eval_every": 500,
     "eval_episodes": 10,

@@ -39,7 +39,8 @@ def _help(text: str, **kwargs) -> Any:
 # that code did, not today's default (a run of that code must not pass for one of today's).
 VIS_PRIORS = ("network", "critic")
 VIS_TRUST_MEASURES = ("fit-consistency", "agreement")
-SHAPING_BEFORE_IT_EXISTED = {"vis_trust": False, "vis_averaging": 0.0, "vis_collect_patience": None}
+SHAPING_BEFORE_IT_EXISTED = {"vis_trust": False, "vis_averaging": 0.0, "vis_collect_patience": None,
+                             "vis_prior": "network"}
 
 
 @dataclass
@@ -97,11 +98,11 @@ class ShapingConfig:
         default=True,
     )
     vis_prior: str = _help(
-        "VIS, with vis_trust: the value the fit shrinks towards, \"network\" (the fresh "
-        "network's mean Q over D_init: an untrusted critic leaves the values TD starts from) "
-        "or \"critic\" (the critic's mean answer over D_init: an untrusted ranking drops, "
-        "the level of the answers stays)",
-        default="network",
+        "VIS, with vis_trust: the value the fit shrinks towards, \"critic\" (the critic's "
+        "mean answer over D_init: an untrusted ranking drops, the level of the answers "
+        "stays) or \"network\" (the fresh network's mean Q over D_init: an untrusted critic "
+        "leaves the values TD starts from)",
+        default="critic",
     )
     vis_trust_measure: str = _help(
         "VIS, with vis_trust: what the shrink's trust is measured by, \"fit-consistency\" "

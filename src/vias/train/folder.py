@@ -53,6 +53,7 @@ METRIC_COLUMNS = (
     "init_loss",
     "mean_q",
     "critic_weight",
+    "vas_weight",
     "critic_agreement",
     "critic_queries",
     "critic_hits",

@@ -334,7 +334,7 @@ class Trainer:
         decay = (0.5 ** (self.step / agent.critic_half_life)
                  if agent.critic_decay == "schedule" else 1.0)
         init, trust = None, self._critic_trust() * decay
-        vas_trust = decay if agent.critic_trust == "consistency-init" else trust
+        vas_trust = self._vas_trust() * decay
         if self.init_buffer is not None and agent.init_weight * trust > 0:
             init = self.init_buffer.sample(agent.init_batch, self.init_rng)
         pairs = None
@@ -386,6 +386,7 @@ class Trainer:
             self.agreement_weight = self.agreement.weight(
                 self.config.agent.agreement_tolerance)
         self.vis_summary["critic_trust"] = self._critic_trust()  # this run's trust settings
+        self.vis_summary["critic_vas_trust"] = self._vas_trust()
         for name, value in (saved["critic_stats"] or {}).items():  # the queries VIS made
             if isinstance(value, int | float) and name != "ms_per_query":
                 self.critic_stats_before[name] = self.critic_stats_before.get(name, 0) + value
@@ -464,13 +465,17 @@ class Trainer:
             summary.update(vis_prior=prior, vis_fitted_consistency=fitted, vis_value_trust=trust)
         self.vis_summary = summary
         summary["critic_trust"] = self._critic_trust()
-        if agent.critic_trust == "agreement":
-            evidence_said = (f"rank agreement with the returns {summary['critic_agreement']:.3f} "
-                             f"over {int(summary['critic_agreement_pairs'])} steps")
-        else:
-            evidence_said = f"Bellman residual {summary['critic_consistency']:.3f}"
-        weighed = ("D_init's term weighs" if agent.critic_trust == "consistency-init"
-                   else "its terms weigh")
+        summary["critic_vas_trust"] = self._vas_trust()
+        agreement_said = (f"rank agreement with the returns {summary['critic_agreement']:.3f} "
+                          f"over {int(summary['critic_agreement_pairs'])} steps")
+        residual_said = f"Bellman residual {summary['critic_consistency']:.3f}"
+        evidence_said = {"agreement": agreement_said,
+                         "evidence": f"{residual_said} and {agreement_said}"}.get(
+                             agent.critic_trust, residual_said)
+        weighed = "its terms weigh"
+        if agent.critic_trust in ("consistency-init", "evidence"):
+            weighed = (f"VAS's term weighs x{summary['critic_vas_trust']:.2f} and D_init's "
+                       "term")
         shrink_said = ""
         if shrinks:
             measured = ("by that agreement" if shaping.vis_trust_measure == "agreement"
@@ -487,9 +492,9 @@ class Trainer:
         )
 
     def _critic_trust(self) -> float:
-        """The factor of the critic's terms in training (lambda, init_weight; init_weight
-        alone under ``consistency-init``): 1, faded by the critic's own Bellman residual, so
-        that values that are not returns do not hold the learner back. 1 under ``constant``
+        """The factor of Eq. 3's term on D_init in training (and of VAS's lambda under
+        ``consistency`` and ``agreement``): 1, faded by the critic's own Bellman residual, so
+        that answers that are not returns do not hold the learner back. 1 under ``constant``
         and where no residual was measured (no VIS); under ``agreement`` the weight of the
         critic's rank agreement with the returns observed so far (``_evaluate`` renews it)."""
         agent = self.config.agent
@@ -499,6 +504,19 @@ class Trainer:
         if agent.critic_trust == "agreement":
             return self.agreement_weight
         return consistency_trust(residual, agent.trust_tolerance)
+
+    def _vas_trust(self) -> float:
+        """The factor of VAS's lambda: under ``evidence`` the agreement weight of VIS's
+        collection (1 unless the critic's ranking goes against the returns: a critic whose
+        answers help by their level or their ranking keeps its term whole, one whose
+        ranking harms is turned down; 1 without VIS), whole under ``consistency-init``, else
+        the factor of the D_init term."""
+        kind = self.config.agent.critic_trust
+        if kind == "evidence":
+            return self.agreement_weight
+        if kind == "consistency-init":
+            return 1.0
+        return self._critic_trust()
 
     def _round_greedy(self) -> Callable[[str, dict, Any], int]:
         """The pre-trained agent's own greedy choice (the collector of a later VIS round).
@@ -560,7 +578,9 @@ class Trainer:
         self.train_stats = []
         critic = self._critic_stats()
         if critic is not None and (self.method.vas or self.method.vis):
-            row["critic_weight"] = self._critic_trust()  # the factor of its terms from here on
+            row["critic_weight"] = self._critic_trust()  # the factors of its terms from here on
+            if self.method.vas:
+                row["vas_weight"] = self._vas_trust()
             if agent.critic_trust == "agreement":
                 row["critic_agreement"] = self.agreement.correlation()
         if critic is not None:
