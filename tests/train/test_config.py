@@ -113,3 +113,7 @@ def test_vis_fields_are_part_of_a_runs_identity_only_where_it_runs_vis():
     del older["shaping"]["vis_collect_patience"]
     assert RunConfig.from_dict(older).shaping.vis_collect_patience is None
     assert RunConfig().shaping.vis_collect_patience == 1000
+    # and before vis_prior existed, the fit shrank towards the fresh network's values
+    del older["shaping"]["vis_prior"]
+    assert RunConfig.from_dict(older).shaping.vis_prior == "network"
+    assert RunConfig().shaping.vis_prior == "critic"
