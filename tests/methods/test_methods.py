@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -580,3 +582,22 @@ def test_without_vis_the_evidence_trust_leaves_vas_whole(tmp_path, tiny):
     trainer.run()
     assert seen and set(seen) == {(1.0, 1.0)}  # nothing was measured, so nothing fades
     assert {float(row["vas_weight"]) for row in RunFolder(tmp_path).read_metrics()} == {1.0}
+
+
+def test_with_a_critic_that_ranks_with_the_returns_evidence_trains_as_consistency_init(
+        tmp_path, tiny):
+    """An agreement >= 0 keeps VAS whole: the evidence trust is then consistency-init, run
+    for run, so runs of one stand for the other."""
+    from vias.train.folder import NONDETERMINISTIC_COLUMNS, RunFolder
+
+    rows = {}
+    for kind in ("evidence", "consistency-init"):
+        config = tiny(method="tdqn-vias", critic="oracle:0.1", steps=120, eval_every=40)
+        config.agent.critic_trust = kind
+        config.shaping.vis_epsilon, config.shaping.vis_observations = 1.0, 200  # some returns
+        train(config, tmp_path / kind, quiet=True)
+        saved = json.loads((tmp_path / kind / "result.json").read_text())["vis"]
+        assert saved["critic_agreement"] >= 0 and saved["critic_vas_trust"] == 1.0
+        rows[kind] = [{k: v for k, v in row.items() if k not in NONDETERMINISTIC_COLUMNS}
+                      for row in RunFolder(tmp_path / kind).read_metrics()]
+    assert rows["evidence"] == rows["consistency-init"]
