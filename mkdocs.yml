@@ -59,6 +59,7 @@ nav:
   - Results:
       - Overview: results/index.md
       - Paper grid: results/paper-grid.md
+      - VIAS beside its halves: results/vias-halves.md
       - Held-out grid: results/heldout-grid.md
       - Critic quality: results/critic-quality.md
       - Quick job: results/quick-job.md
