@@ -34,7 +34,7 @@ from vias.experiments.grid import parse_seeds
 from vias.home.tasks import TASKS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from grid_acceptance import CSV_RESOLUTION, paired_difference  # noqa: E402
+from grid_acceptance import CSV_RESOLUTION, paired_difference
 
 TOLERANCE = 0.02
 LEVEL = "constant:0.25"

@@ -6,16 +6,16 @@
 Every arm is one change from the defaults the ablation was designed on (``BASE``: the
 consistency trust and VIS's fit shrunk towards the fresh network, the defaults until the
 evidence trust) of TDQN+VIAS with minilm (or a reference method beside it); the arm
-``evidence`` is today's default, which the ablation led to, run on every task and seed under the paper protocol with the grid's
-evaluation (every 1,000 steps, 30 test episodes), each arm a ``vias sweep`` of its own under
-``OUT/ARM/``. Seeds run in order (every arm's seed 0 before any seed 1), so a stopped
-ablation has whole seeds; a rerun skips the finished runs and resumes the others. The table
-gives per arm and task the mean normalised AUC over the finished seeds (the final success in
-brackets) and how many seeds it holds. ``--quick`` runs the arms on the main job's settings
-instead (``vias reproduce --quick``: Setup Table, 6,000 steps, 10 test episodes every 500
-steps, its smaller VIS collection), a few CPU minutes per run. ``--report-only`` prints the
-table of run folders already made (a light copy, ``vias report --keep-data``) and trains
-nothing.
+``evidence`` is today's default, which the ablation led to. Each runs on every task and seed
+under the paper protocol with the grid's evaluation (every 1,000 steps, 30 test episodes),
+each arm a ``vias sweep`` of its own under ``OUT/ARM/``. Seeds run in order (every arm's
+seed 0 before any seed 1), so a stopped ablation has whole seeds; a rerun skips the finished
+runs and resumes the others. The table gives per arm and task the mean normalised AUC over
+the finished seeds (the final success in brackets) and how many seeds it holds. ``--quick``
+runs the arms on the main job's settings instead (``vias reproduce --quick``: Setup Table,
+6,000 steps, 10 test episodes every 500 steps, its smaller VIS collection), a few CPU
+minutes per run. ``--report-only`` prints the table of run folders already made (a light
+copy, ``vias report --keep-data``) and trains nothing.
 """
 
 from __future__ import annotations
