@@ -34,7 +34,7 @@ from vias.experiments.grid import parse_seeds
 from vias.home.tasks import TASKS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from grid_acceptance import CSV_RESOLUTION, paired_difference
+from grid_acceptance import CSV_RESOLUTION, by_cell, paired_difference
 
 TOLERANCE = 0.02
 LEVEL = "constant:0.25"
@@ -42,15 +42,6 @@ FROM_GRID = {("tdqn", None), ("tdqn-vas", "minilm")}  # cells the change does no
 ORACLES = ("oracle:0.05", "oracle:0.1")
 
 Cells = dict[tuple[str, str, str | None], dict[int, Run]]
-
-
-def cells_of(runs: list[Run], steps: int) -> Cells:
-    cells: Cells = {}
-    for run in runs:
-        if run.finished and run.config.steps == steps:
-            key = (run.config.task, run.config.method, run.critic)
-            cells.setdefault(key, {})[run.config.seed] = run
-    return cells
 
 
 def complete_seeds(cells: list[dict[int, Run]], seeds: list[int]) -> list[int]:
@@ -147,8 +138,8 @@ def main(argv: list[str] | None = None) -> int:
         if not Path(folder).is_dir():
             parser.error(f"{folder} is not a folder of runs")
     seeds = parse_seeds(args.seeds)
-    halves = cells_of(load_runs(args.halves), args.steps)
-    grid = cells_of(load_runs(args.grid), args.steps)
+    halves = by_cell(load_runs(args.halves), args.steps)
+    grid = by_cell(load_runs(args.grid), args.steps)
     print("TDQN+VIAS against its halves (mean AUC over the seeds every arm has finished):\n")
     print("\n".join(halves_rows(halves, grid, seeds)))
     print("\nTDQN+VIAS with the oracles against the committed grid's:\n")
