@@ -8,7 +8,12 @@ consistency trust and VIS's fit shrunk towards the fresh network, the defaults u
 evidence trust) of TDQN+VIAS with minilm (or a reference method beside it); the arm
 ``evidence`` is today's default, which the ablation led to. Each runs on every task and seed
 under the paper protocol with the grid's evaluation (every 1,000 steps, 30 test episodes),
-each arm a ``vias sweep`` of its own under ``OUT/ARM/``. Seeds run in order (every arm's
+each arm a ``vias sweep`` of its own under ``OUT/ARM/``, at the paper grid's TD batch (64).
+An arm whose runs a committed grid already holds at exactly those settings (``COMMITTED``:
+TDQN, VIS, VAS and VIAS with minilm on the base in the paper grid, ``evidence`` in the
+``vias-halves`` grid, ``init-only-critic-prior`` in the critic-level arm) is read from that
+light copy rather than run again, each of its configs checked against the arm's own.
+Seeds run in order (every arm's
 seed 0 before any seed 1), so a stopped ablation has whole seeds; a rerun skips the finished
 runs and resumes the others. The table gives per arm and task the mean normalised AUC over
 the finished seeds (the final success in brackets) and how many seeds it holds. ``--quick``
@@ -27,10 +32,18 @@ from pathlib import Path
 
 import numpy as np
 
-from vias.experiments.analysis import load_runs, normalised_auc
-from vias.experiments.grid import parse_seeds
+from vias.experiments.analysis import Run, load_runs, normalised_auc, read_run
+from vias.experiments.grid import (
+    build_config,
+    coerce_field,
+    critic_folder,
+    parse_seeds,
+    parse_tasks,
+    safe_name,
+)
 from vias.experiments.reproduce import QUICK_OVERRIDES, QUICK_STEPS
 from vias.home.tasks import TASKS
+from vias.train.config import RunConfig
 
 # The level control: minilm's mean answer over the tasks' test states is 0.24-0.27
 # (`python benchmarks/critic_levels.py`), so constant:0.25 answers at minilm's level and
@@ -68,7 +81,16 @@ ARMS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     # residual
     "evidence": ("tdqn-vias", "minilm", ("critic_trust=evidence", "vis_prior=critic")),
 }
-EVALUATION = ("eval_every=1000", "eval_episodes=30", "protocol=paper")
+# the paper grid's evaluation and TD batch, so that the grids' cells are arms of their own
+EVALUATION = ("eval_every=1000", "eval_episodes=30", "protocol=paper", "batch_size=64")
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
+# arm -> the light copy that holds its 20,000-step runs (a config that is not the arm's own
+# is an error, not a silent stand-in)
+COMMITTED: dict[str, Path] = {
+    **{arm: RESULTS / "paper" / "data" for arm in ("tdqn", "vias", "vis", "vas")},
+    "evidence": RESULTS / "vias-halves" / "data",
+    "init-only-critic-prior": RESULTS / "vias-ablation" / "critic-level-20k" / "data",
+}
 QUICK_SETTINGS = (*(f"{key}={value}" for key, value in QUICK_OVERRIDES.items()), "protocol=paper")
 
 
@@ -85,13 +107,50 @@ def sweep_command(arm: str, seed: int, tasks: str, steps: int, out: Path,
     return command
 
 
-def table(roots: list[Path], arms: list[str]) -> list[str]:
-    """Markdown rows: per arm and task, mean AUC (mean final) over finished seeds [n]."""
+def arm_config(arm: str, task: str, seed: int, steps: int,
+               settings: tuple[str, ...] = EVALUATION) -> RunConfig:
+    """The config ``sweep_command`` gives the arm's run of ``task`` and ``seed``."""
+    method, critic, _ = ARMS[arm]
+    command = sweep_command(arm, seed, task, steps, Path("."), 1, settings)
+    pairs = (command[i + 1].split("=", 1) for i, word in enumerate(command) if word == "--set")
+    overrides = {name: coerce_field(name, value) for name, value in pairs}
+    return build_config(task, method, critic, seed, steps, overrides)
+
+
+def committed_runs(arm: str, tasks: list[str], seeds: list[int], steps: int) -> list[Run]:
+    """The arm's finished runs in its committed light copy (``COMMITTED``), each checked to
+    be the run the arm's sweep would make; a task or seed the copy lacks is left out."""
+    root = COMMITTED[arm]
+    runs = []
+    for task in tasks:
+        for seed in seeds:
+            config = arm_config(arm, task, seed, steps)
+            folder = (root / safe_name(task) / config.method /
+                      critic_folder(config.critic if config.uses_critic else None) / f"seed{seed}")
+            if not (folder / "config.json").exists():
+                continue
+            run = read_run(folder, root)
+            if run.config.identity() != config.identity():
+                raise SystemExit(f"{folder}: its config is not arm {arm!r}'s; run the arm "
+                                 "instead (drop it from COMMITTED)")
+            if run.finished:
+                runs.append(run)
+    return runs
+
+
+def table(roots: list[Path], arms: list[str], committed: dict[str, list[Run]] | None = None,
+          ) -> list[str]:
+    """Markdown rows: per arm and task, mean AUC (mean final) over finished seeds [n]; an arm
+    in ``committed`` reads those runs (marked ``*``) where the roots hold none of its own."""
+    committed = committed or {}
     lines = ["| arm | change | " + " | ".join(TASKS) + " |",
              "|---|---|" + "---|" * len(TASKS)]
     for arm in arms:
         runs = [run for root in roots if (root / arm).is_dir()
                 for run in load_runs(root / arm) if run.finished]
+        mark = ""
+        if not runs and committed.get(arm):
+            runs, mark = committed[arm], "*"
         cells = []
         for task in TASKS:
             mine = [run for run in runs if run.config.task == task]
@@ -103,7 +162,12 @@ def table(roots: list[Path], arms: list[str]) -> list[str]:
             cells.append(f"{np.mean(aucs):.2f} ({np.mean(finals):.2f}) [{len(mine)}]")
         method, critic, overrides = ARMS[arm]
         change = ", ".join(overrides) or "(the base)"
-        lines.append(f"| {arm} | {method} {critic}, {change} | " + " | ".join(cells) + " |")
+        lines.append(f"| {arm}{mark} | {method} {critic}, {change} | " + " | ".join(cells) + " |")
+    if any(committed.get(arm) for arm in arms):
+        lines.append("")
+        lines.append("\\* read from the committed grids: " + "; ".join(
+            f"{arm} {COMMITTED[arm].relative_to(RESULTS.parents[1]).as_posix()}"
+            for arm in arms if committed.get(arm)))
     return lines
 
 
@@ -130,15 +194,22 @@ def main() -> None:
     steps = args.steps or (QUICK_STEPS if args.quick else 20000)
     tasks = "setup-table" if args.quick and args.tasks == "all" else args.tasks
     settings = QUICK_SETTINGS if args.quick else EVALUATION
+    seeds = parse_seeds(args.seeds)
+    # the committed grids' cells are the paper's settings' arms, not the main job's
+    committed = {} if args.quick else {
+        arm: committed_runs(arm, parse_tasks(tasks), seeds, steps)
+        for arm in arms if arm in COMMITTED}
     if args.report_only is not None:
-        print("\n".join(table([Path(d) for d in args.report_only] or [out], arms)))
+        print("\n".join(table([Path(d) for d in args.report_only] or [out], arms, committed)))
         return
-    for seed in parse_seeds(args.seeds):
+    for seed in seeds:
         for arm in arms:
+            if arm in committed:
+                continue
             print(f"[seed {seed}] {arm}", flush=True)
             subprocess.run(sweep_command(arm, seed, tasks, steps, out, args.workers, settings),
                            check=False)
-            print("\n".join(table([out], arms)), flush=True)
+            print("\n".join(table([out], arms, committed)), flush=True)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,9 @@ cheap (the committed grids under docs/results/ are their input)."""
 from __future__ import annotations
 
 import ast
+import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -97,18 +99,48 @@ def test_critic_quality_table_reads_the_committed_grid():
     assert "| prepare-food | oracle:0.1 |" in done.stdout
 
 
-def test_vias_ablation_reports_an_empty_folder_as_arms_without_runs(tmp_path):
-    done = run_script("vias_ablation", "--report-only", str(tmp_path))
-    assert done.returncode == 0, done.stderr
-    assert "| vias | tdqn-vias minilm, (the base) |" in done.stdout
-
-
-def test_vias_ablation_quick_runs_the_arms_on_the_main_jobs_settings():
+def import_vias_ablation():
     sys.path.insert(0, str(BENCHMARKS))
     try:
         import vias_ablation
     finally:
         sys.path.remove(str(BENCHMARKS))
+    return vias_ablation
+
+
+def test_vias_ablation_reports_an_empty_folder_with_the_committed_arms_only(tmp_path):
+    done = run_script("vias_ablation", "--report-only", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    rows = {line.split(" | ")[0].strip("| "): line for line in done.stdout.splitlines()
+            if line.startswith("| ") and " | tdqn" in line}
+    assert rows["vias*"].endswith("[3] |")  # the paper grid's runs, 3 seeds of every task
+    assert rows["trust-off"].endswith("|  |  |  |")  # nothing run yet
+    assert "read from the committed grids" in done.stdout
+
+
+def test_vias_ablation_reads_only_committed_runs_that_are_the_arms_own(tmp_path, monkeypatch):
+    """The committed cells it reads are the runs the arm's sweep would make, config for
+    config; a copy whose config differs stops the ablation rather than stand in."""
+    ablation = import_vias_ablation()
+    tasks = ["setup-table", "prepare-food", "turn-on-tv"]
+    for arm in ablation.COMMITTED:
+        runs = ablation.committed_runs(arm, tasks, [0, 1, 2], 20000)
+        assert len(runs) == 9, arm
+        assert {run.config.method for run in runs} == {ablation.ARMS[arm][0]}
+    source = PAPER / "data" / "prepare-food" / "tdqn-vis" / "minilm" / "seed0"
+    copy = tmp_path / "prepare-food" / "tdqn-vis" / "minilm" / "seed0"
+    shutil.copytree(source, copy)
+    config = json.loads((copy / "config.json").read_text())
+    config["agent"]["batch_size"] = 32
+    (copy / "config.json").write_text(json.dumps(config))
+    monkeypatch.setitem(ablation.COMMITTED, "vis", tmp_path)
+    with pytest.raises(SystemExit, match="not arm 'vis'"):
+        ablation.committed_runs("vis", ["prepare-food"], [0], 20000)
+    assert ablation.committed_runs("vis", ["prepare-food"], [1], 20000) == []  # not in it
+
+
+def test_vias_ablation_quick_runs_the_arms_on_the_main_jobs_settings():
+    vias_ablation = import_vias_ablation()
     from vias.experiments.reproduce import QUICK_OVERRIDES
 
     command = vias_ablation.sweep_command("trust-whole", 1, "setup-table", 3000, Path("out"), 1,
