@@ -267,6 +267,43 @@ class TDQNLearner:
             self._averaged_behind = self._averaged is not None
         self.sync_target()
 
+    def _output_layers(self) -> tuple[torch.nn.Linear, ...]:
+        net = self.online
+        return (net.template_head, net.arg0_head, net.arg1_head)
+
+    @torch.no_grad()
+    def output_state(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """A copy of the output layers' weights and biases (for ``blend_outputs``)."""
+        return [(layer.weight.clone(), layer.bias.clone()) for layer in self._output_layers()]
+
+    @torch.no_grad()
+    def blend_outputs(self, initial: list[tuple[torch.Tensor, torch.Tensor]],
+                      trust: float) -> None:
+        """The output layers become trust x theirs + (1 - trust) x ``initial``'s (an
+        ``output_state()``): each head value, linear in the last hidden features, becomes
+        trust h + (1 - trust) h0, h0 what the initial layers read from the same features,
+        so Q(o, a), a mean of heads, does too. Unlike ``shrink_values`` the layers keep a
+        trained network's scale, and TD's gradients still reach the layers below them.
+        Syncs the target network."""
+        if not 0.0 <= trust <= 1.0:
+            raise ValueError(f"blend_outputs: trust must be in [0, 1], got {trust!r}")
+        for layer, (weight, bias) in zip(self._output_layers(), initial, strict=True):
+            layer.weight.mul_(trust).add_((1.0 - trust) * weight.to(layer.weight.device))
+            layer.bias.mul_(trust).add_((1.0 - trust) * bias.to(layer.bias.device))
+        self._weights_changed()
+
+    @torch.no_grad()
+    def shift_values(self, offset: float) -> None:
+        """Every Q(o, a) + ``offset`` (each output layer's biases). Syncs the target network."""
+        for layer in self._output_layers():
+            layer.bias.add_(offset)
+        self._weights_changed()
+
+    def _weights_changed(self) -> None:
+        if self.averaged is not None:
+            self.averaged.load_state_dict(self.online.state_dict())
+        self.sync_target()
+
     @torch.no_grad()
     def shrink_values(self, prior: float, trust: float) -> None:
         """Every head value h becomes prior + trust (h - prior), so Q(o, a), a mean of heads,
@@ -274,13 +311,10 @@ class TDQNLearner:
         The ranking of actions in every state is kept exactly. Syncs the target network."""
         if not 0.0 <= trust <= 1.0:
             raise ValueError(f"shrink_values: trust must be in [0, 1], got {trust!r}")
-        net = self.online
-        for layer in (net.template_head, net.arg0_head, net.arg1_head):
+        for layer in self._output_layers():
             layer.weight.mul_(trust)
             layer.bias.mul_(trust).add_((1.0 - trust) * prior)
-        if self.averaged is not None:
-            self.averaged.load_state_dict(self.online.state_dict())
-        self.sync_target()
+        self._weights_changed()
 
     @torch.no_grad()
     def init_loss(self, init: InitBatch) -> float:
