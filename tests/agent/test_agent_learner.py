@@ -172,35 +172,32 @@ def test_shrinking_the_values_moves_every_q_towards_the_prior_and_keeps_each_ran
         lrn.shrink_values(prior=0.0, trust=1.5)
 
 
-@pytest.mark.parametrize("heads", ["conditioned", "independent"])
-def test_blending_the_outputs_interpolates_every_q_with_the_initial_layers_on_the_same_features(
-        heads):
-    lrn = learner(heads=heads, lr=1e-2, mentions=False)
-    initial = lrn.output_state()
+def test_blending_the_weights_moves_the_network_between_two_and_shifting_moves_every_q():
+    lrn = learner(lr=1e-2, mentions=False)
+    initial = lrn.weights()
+    batch = random_batch(7, n=24)
+    fresh = q_of(lrn, batch)
     init = _init_buffer(np.random.default_rng(5)).batch(np.arange(4))
     for _ in range(20):
         lrn.pretrain_step(init)
-    batch = random_batch(7, n=24)
-    fitted = q_of(lrn, batch)
-    fitted_outputs = lrn.output_state()
-    lrn.blend_outputs(initial, trust=0.0)  # the pre-trained features, the initial layers
-    read_by_initial = q_of(lrn, batch)
-    assert not torch.allclose(read_by_initial, fitted, atol=1e-3)
-    lrn.blend_outputs(fitted_outputs, trust=0.0)
+    fitted, fitted_weights = q_of(lrn, batch), lrn.weights()
+    assert not torch.allclose(fitted, fresh, atol=1e-3)
+    lrn.blend_weights(initial, trust=1.0)
     torch.testing.assert_close(q_of(lrn, batch), fitted)
-    lrn.blend_outputs(initial, trust=0.25)
-    torch.testing.assert_close(q_of(lrn, batch), 0.25 * fitted + 0.75 * read_by_initial,
-                               atol=1e-5, rtol=1e-5)
-    scale = [float(w.norm()) for w, _ in lrn.output_state()]
+    lrn.blend_weights(initial, trust=0.0)
+    torch.testing.assert_close(q_of(lrn, batch), fresh)
+    lrn.blend_weights(fitted_weights, trust=0.0)
+    lrn.blend_weights(initial, trust=0.25)
+    for name, value in lrn.online.state_dict().items():
+        if value.is_floating_point():
+            torch.testing.assert_close(value, 0.25 * fitted_weights[name] + 0.75 * initial[name])
+    blended = q_of(lrn, batch)
     lrn.shift_values(0.4)
-    torch.testing.assert_close(q_of(lrn, batch), 0.25 * fitted + 0.75 * read_by_initial + 0.4,
-                               atol=1e-5, rtol=1e-5)
-    # the weights keep their scale where shrink_values would multiply them by the trust
-    assert min(scale) > 0.5 * min(float(w.norm()) for w, _ in initial)
+    torch.testing.assert_close(q_of(lrn, batch), blended + 0.4, atol=1e-5, rtol=1e-5)
     for online, target in zip(params(lrn.online), params(lrn.target), strict=True):
         assert torch.equal(online, target)
     with pytest.raises(ValueError, match="trust"):
-        lrn.blend_outputs(initial, trust=-0.1)
+        lrn.blend_weights(initial, trust=-0.1)
 
 
 @pytest.mark.parametrize("policy_averaging", [0.0, 0.01])

@@ -341,34 +341,34 @@ def test_vis_prior_is_checked_and_enters_the_vis_share_key(tiny):
         config.shaping.validate()
 
 
-def test_vis_shrink_initial_outputs_keeps_the_mean_and_the_layers_scale(tmp_path, tiny):
-    """The same collection, fit and trust as the scaled shrink; the values end at the same
-    mean over D_init, but the output layers are blended with the ones VIS started from, so
-    they keep a fresh network's scale where scaling shrinks them by the trust."""
+def test_vis_shrink_initial_network_keeps_the_mean_and_blends_towards_the_fresh_network(
+        tmp_path, tiny):
+    """The same collection, fit and trust as the scaled shrink, and the values end at the
+    same mean over D_init; but the network is the blend of the fit and the one VIS started
+    from, so a fit trusted little leaves nearly the fresh network's ranking."""
     from vias.train.loop import Trainer
 
-    trainers = {}
-    for shrink in ("scale", "initial-outputs"):
+    trainers, fresh = {}, {}
+    for shrink in ("scale", "initial-network"):
         config = tiny(method="tdqn-vis", critic="oracle:0.3", steps=0)
         config.shaping.vis_shrink = shrink
         trainers[shrink] = Trainer(config, tmp_path / shrink, quiet=True)
-        initial = trainers[shrink].learner.output_state()
+        fresh[shrink] = trainers[shrink].learner.weights()
         trainers[shrink].run()
-    scaled, blended = trainers["scale"], trainers["initial-outputs"]
+    scaled, blended = trainers["scale"], trainers["initial-network"]
+    for name, value in fresh["scale"].items():
+        assert torch.equal(value, fresh["initial-network"][name])  # the same fresh network
     trust = blended.vis_summary["vis_value_trust"]
     assert trust == scaled.vis_summary["vis_value_trust"] and 0 < trust < 1
     buffer = blended.init_buffer
     rows = slice(0, len(buffer))
-    means = {kind: np.mean(np.concatenate(t.learner.q_values(buffer.obs[rows],
-                                                             buffer.actions[rows])))
-             for kind, t in trainers.items()}
-    assert means["initial-outputs"] == pytest.approx(means["scale"], abs=1e-4)
-    weights = {kind: [float(w.norm()) for w, _ in t.learner.output_state()]
-               for kind, t in trainers.items()}
-    fresh = [float(w.norm()) for w, _ in initial]
-    for s_norm, b_norm, f_norm in zip(weights["scale"], weights["initial-outputs"], fresh,
-                                      strict=True):
-        assert b_norm > s_norm and b_norm > (1 - trust) * 0.5 * f_norm
+    q = {kind: np.concatenate(t.learner.q_values(buffer.obs[rows], buffer.actions[rows]))
+         for kind, t in trainers.items()}
+    assert q["initial-network"].mean() == pytest.approx(q["scale"].mean(), abs=1e-4)
+    assert not np.allclose(q["initial-network"], q["scale"], atol=1e-3)
+    weights = blended.learner.online.state_dict()
+    embedding = "embedding.weight"
+    assert not torch.equal(weights[embedding], fresh["scale"][embedding])
     assert (buffer.prior, buffer.trust) == (scaled.init_buffer.prior, trust)  # D_init alike
 
 
@@ -378,10 +378,10 @@ def test_vis_shrink_is_checked_and_enters_the_vis_share_key_only_off_its_default
     config = tiny(method="tdqn-vis", critic="oracle:0.3")
     assert config.shaping.vis_shrink == "scale"
     scaled = vis_key(config)
-    config.shaping.vis_shrink = "initial-outputs"
+    config.shaping.vis_shrink = "initial-network"
     assert vis_key(config) != scaled
     config.shaping.vis_shrink = "zero"
-    with pytest.raises(ValueError, match="vis_shrink must be one of scale, initial-outputs"):
+    with pytest.raises(ValueError, match="vis_shrink must be one of scale, initial-network"):
         config.shaping.validate()
 
 

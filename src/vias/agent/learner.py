@@ -272,24 +272,20 @@ class TDQNLearner:
         return (net.template_head, net.arg0_head, net.arg1_head)
 
     @torch.no_grad()
-    def output_state(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        """A copy of the output layers' weights and biases (for ``blend_outputs``)."""
-        return [(layer.weight.clone(), layer.bias.clone()) for layer in self._output_layers()]
+    def weights(self) -> dict[str, torch.Tensor]:
+        """A copy of the online network's weights (for ``blend_weights``)."""
+        return {name: value.clone() for name, value in self.online.state_dict().items()}
 
     @torch.no_grad()
-    def blend_outputs(self, initial: list[tuple[torch.Tensor, torch.Tensor]],
-                      trust: float) -> None:
-        """The output layers become trust x theirs + (1 - trust) x ``initial``'s (an
-        ``output_state()``): each head value, linear in the last hidden features, becomes
-        trust h + (1 - trust) h0, h0 what the initial layers read from the same features,
-        so Q(o, a), a mean of heads, does too. Unlike ``shrink_values`` the layers keep a
-        trained network's scale, and TD's gradients still reach the layers below them.
-        Syncs the target network."""
+    def blend_weights(self, initial: dict[str, torch.Tensor], trust: float) -> None:
+        """Every weight of the online network becomes trust x its own + (1 - trust) x
+        ``initial``'s (a ``weights()`` copy): at trust 0 the network ``initial`` was, at 1
+        this one. Syncs the target network."""
         if not 0.0 <= trust <= 1.0:
-            raise ValueError(f"blend_outputs: trust must be in [0, 1], got {trust!r}")
-        for layer, (weight, bias) in zip(self._output_layers(), initial, strict=True):
-            layer.weight.mul_(trust).add_((1.0 - trust) * weight.to(layer.weight.device))
-            layer.bias.mul_(trust).add_((1.0 - trust) * bias.to(layer.bias.device))
+            raise ValueError(f"blend_weights: trust must be in [0, 1], got {trust!r}")
+        for name, value in self.online.state_dict().items():
+            if value.is_floating_point():
+                value.mul_(trust).add_((1.0 - trust) * initial[name].to(value.device))
         self._weights_changed()
 
     @torch.no_grad()

@@ -38,7 +38,7 @@ def _help(text: str, **kwargs) -> Any:
 # A field that a saved config lacks was written by code from before the field: it means what
 # that code did, not today's default (a run of that code must not pass for one of today's).
 VIS_PRIORS = ("network", "critic")
-VIS_SHRINKS = ("scale", "initial-outputs")
+VIS_SHRINKS = ("scale", "initial-network")
 VIS_TRUST_MEASURES = ("fit-consistency", "agreement")
 SHAPING_BEFORE_IT_EXISTED = {"vis_trust": False, "vis_averaging": 0.0, "vis_collect_patience": None,
                              "vis_prior": "network", "vis_shrink": "scale"}
@@ -107,10 +107,10 @@ class ShapingConfig:
     )
     vis_shrink: str = _help(
         "VIS, with vis_trust: how the fit shrinks towards the prior, \"scale\" (the output "
-        "layers' weights x trust, their biases towards the prior) or \"initial-outputs\" "
-        "(the output layers blended with the ones the network had before VIS, the values "
-        "moved to the same mean: an untrusted fit leaves output layers of a fresh network's "
-        "scale, through which TD's gradients reach the layers below)",
+        "layers' weights x trust, their biases towards the prior: every ranking kept) or "
+        "\"initial-network\" (every weight blended with the network's own before VIS, "
+        "trust x fitted + (1 - trust) x initial, the values then moved to the same mean: "
+        "an untrusted fit leaves the fresh network at the prior's level)",
         default="scale",
     )
     vis_trust_measure: str = _help(
