@@ -172,34 +172,6 @@ def test_shrinking_the_values_moves_every_q_towards_the_prior_and_keeps_each_ran
         lrn.shrink_values(prior=0.0, trust=1.5)
 
 
-def test_blending_the_weights_moves_the_network_between_two_and_shifting_moves_every_q():
-    lrn = learner(lr=1e-2, mentions=False)
-    initial = lrn.weights()
-    batch = random_batch(7, n=24)
-    fresh = q_of(lrn, batch)
-    init = _init_buffer(np.random.default_rng(5)).batch(np.arange(4))
-    for _ in range(20):
-        lrn.pretrain_step(init)
-    fitted, fitted_weights = q_of(lrn, batch), lrn.weights()
-    assert not torch.allclose(fitted, fresh, atol=1e-3)
-    lrn.blend_weights(initial, trust=1.0)
-    torch.testing.assert_close(q_of(lrn, batch), fitted)
-    lrn.blend_weights(initial, trust=0.0)
-    torch.testing.assert_close(q_of(lrn, batch), fresh)
-    lrn.blend_weights(fitted_weights, trust=0.0)
-    lrn.blend_weights(initial, trust=0.25)
-    for name, value in lrn.online.state_dict().items():
-        if value.is_floating_point():
-            torch.testing.assert_close(value, 0.25 * fitted_weights[name] + 0.75 * initial[name])
-    blended = q_of(lrn, batch)
-    lrn.shift_values(0.4)
-    torch.testing.assert_close(q_of(lrn, batch), blended + 0.4, atol=1e-5, rtol=1e-5)
-    for online, target in zip(params(lrn.online), params(lrn.target), strict=True):
-        assert torch.equal(online, target)
-    with pytest.raises(ValueError, match="trust"):
-        lrn.blend_weights(initial, trust=-0.1)
-
-
 @pytest.mark.parametrize("policy_averaging", [0.0, 0.01])
 def test_the_iterate_average_of_vis_is_the_mean_then_the_polyak_average_of_the_weights(
         policy_averaging):

@@ -341,50 +341,6 @@ def test_vis_prior_is_checked_and_enters_the_vis_share_key(tiny):
         config.shaping.validate()
 
 
-def test_vis_shrink_initial_network_keeps_the_mean_and_blends_towards_the_fresh_network(
-        tmp_path, tiny):
-    """The same collection, fit and trust as the scaled shrink, and the values end at the
-    same mean over D_init; but the network is the blend of the fit and the one VIS started
-    from, so a fit trusted little leaves nearly the fresh network's ranking."""
-    from vias.train.loop import Trainer
-
-    trainers, fresh = {}, {}
-    for shrink in ("scale", "initial-network"):
-        config = tiny(method="tdqn-vis", critic="oracle:0.3", steps=0)
-        config.shaping.vis_shrink = shrink
-        trainers[shrink] = Trainer(config, tmp_path / shrink, quiet=True)
-        fresh[shrink] = trainers[shrink].learner.weights()
-        trainers[shrink].run()
-    scaled, blended = trainers["scale"], trainers["initial-network"]
-    for name, value in fresh["scale"].items():
-        assert torch.equal(value, fresh["initial-network"][name])  # the same fresh network
-    trust = blended.vis_summary["vis_value_trust"]
-    assert trust == scaled.vis_summary["vis_value_trust"] and 0 < trust < 1
-    buffer = blended.init_buffer
-    rows = slice(0, len(buffer))
-    q = {kind: np.concatenate(t.learner.q_values(buffer.obs[rows], buffer.actions[rows]))
-         for kind, t in trainers.items()}
-    assert q["initial-network"].mean() == pytest.approx(q["scale"].mean(), abs=1e-4)
-    assert not np.allclose(q["initial-network"], q["scale"], atol=1e-3)
-    weights = blended.learner.online.state_dict()
-    embedding = "embedding.weight"
-    assert not torch.equal(weights[embedding], fresh["scale"][embedding])
-    assert (buffer.prior, buffer.trust) == (scaled.init_buffer.prior, trust)  # D_init alike
-
-
-def test_vis_shrink_is_checked_and_enters_the_vis_share_key_only_off_its_default(tiny):
-    from vias.train.vis_share import vis_key
-
-    config = tiny(method="tdqn-vis", critic="oracle:0.3")
-    assert config.shaping.vis_shrink == "scale"
-    scaled = vis_key(config)
-    config.shaping.vis_shrink = "initial-network"
-    assert vis_key(config) != scaled
-    config.shaping.vis_shrink = "zero"
-    with pytest.raises(ValueError, match="vis_shrink must be one of scale, initial-network"):
-        config.shaping.validate()
-
-
 def test_vis_averaging_ends_vis_with_the_average_of_its_weights(tmp_path, tiny):
     """tau 1 averages nothing: the same run as without it, bit for bit; a smaller tau ends
     VIS elsewhere, the same collection and fit but averaged weights."""

@@ -117,6 +117,3 @@ def test_vis_fields_are_part_of_a_runs_identity_only_where_it_runs_vis():
     del older["shaping"]["vis_prior"]
     assert RunConfig.from_dict(older).shaping.vis_prior == "network"
     assert RunConfig().shaping.vis_prior == "critic"
-    # and before vis_shrink existed, the fit shrank by scaling the output layers
-    del older["shaping"]["vis_shrink"]
-    assert RunConfig.from_dict(older).shaping.vis_shrink == "scale"

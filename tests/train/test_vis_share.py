@@ -96,14 +96,13 @@ def test_every_vis_setting_is_in_the_key():
         MEASURE_FIELDS,
         PRIOR_FIELDS,
         SHAPING_FIELDS,
-        SHRINK_FIELDS,
         STOP_FIELDS,
     )
 
     vis_settings = {f.name for f in fields(ShapingConfig)
                     if f.name.startswith("vis_") or f.name == "demos"}
     assert vis_settings == (set(SHAPING_FIELDS) | set(STOP_FIELDS) | set(AVERAGING_FIELDS)
-                            | set(PRIOR_FIELDS) | set(MEASURE_FIELDS) | set(SHRINK_FIELDS))
+                            | set(PRIOR_FIELDS) | set(MEASURE_FIELDS))
 
 
 def _other_value(name: str, value):

@@ -267,39 +267,6 @@ class TDQNLearner:
             self._averaged_behind = self._averaged is not None
         self.sync_target()
 
-    def _output_layers(self) -> tuple[torch.nn.Linear, ...]:
-        net = self.online
-        return (net.template_head, net.arg0_head, net.arg1_head)
-
-    @torch.no_grad()
-    def weights(self) -> dict[str, torch.Tensor]:
-        """A copy of the online network's weights (for ``blend_weights``)."""
-        return {name: value.clone() for name, value in self.online.state_dict().items()}
-
-    @torch.no_grad()
-    def blend_weights(self, initial: dict[str, torch.Tensor], trust: float) -> None:
-        """Every weight of the online network becomes trust x its own + (1 - trust) x
-        ``initial``'s (a ``weights()`` copy): at trust 0 the network ``initial`` was, at 1
-        this one. Syncs the target network."""
-        if not 0.0 <= trust <= 1.0:
-            raise ValueError(f"blend_weights: trust must be in [0, 1], got {trust!r}")
-        for name, value in self.online.state_dict().items():
-            if value.is_floating_point():
-                value.mul_(trust).add_((1.0 - trust) * initial[name].to(value.device))
-        self._weights_changed()
-
-    @torch.no_grad()
-    def shift_values(self, offset: float) -> None:
-        """Every Q(o, a) + ``offset`` (each output layer's biases). Syncs the target network."""
-        for layer in self._output_layers():
-            layer.bias.add_(offset)
-        self._weights_changed()
-
-    def _weights_changed(self) -> None:
-        if self.averaged is not None:
-            self.averaged.load_state_dict(self.online.state_dict())
-        self.sync_target()
-
     @torch.no_grad()
     def shrink_values(self, prior: float, trust: float) -> None:
         """Every head value h becomes prior + trust (h - prior), so Q(o, a), a mean of heads,
@@ -307,10 +274,13 @@ class TDQNLearner:
         The ranking of actions in every state is kept exactly. Syncs the target network."""
         if not 0.0 <= trust <= 1.0:
             raise ValueError(f"shrink_values: trust must be in [0, 1], got {trust!r}")
-        for layer in self._output_layers():
+        net = self.online
+        for layer in (net.template_head, net.arg0_head, net.arg1_head):
             layer.weight.mul_(trust)
             layer.bias.mul_(trust).add_((1.0 - trust) * prior)
-        self._weights_changed()
+        if self.averaged is not None:
+            self.averaged.load_state_dict(self.online.state_dict())
+        self.sync_target()
 
     @torch.no_grad()
     def init_loss(self, init: InitBatch) -> float:

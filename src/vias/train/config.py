@@ -38,10 +38,9 @@ def _help(text: str, **kwargs) -> Any:
 # A field that a saved config lacks was written by code from before the field: it means what
 # that code did, not today's default (a run of that code must not pass for one of today's).
 VIS_PRIORS = ("network", "critic")
-VIS_SHRINKS = ("scale", "initial-network")
 VIS_TRUST_MEASURES = ("fit-consistency", "agreement")
 SHAPING_BEFORE_IT_EXISTED = {"vis_trust": False, "vis_averaging": 0.0, "vis_collect_patience": None,
-                             "vis_prior": "network", "vis_shrink": "scale"}
+                             "vis_prior": "network"}
 
 
 @dataclass
@@ -104,14 +103,6 @@ class ShapingConfig:
         "stays) or \"network\" (the fresh network's mean Q over D_init: an untrusted critic "
         "leaves the values TD starts from)",
         default="critic",
-    )
-    vis_shrink: str = _help(
-        "VIS, with vis_trust: how the fit shrinks towards the prior, \"scale\" (the output "
-        "layers' weights x trust, their biases towards the prior: every ranking kept) or "
-        "\"initial-network\" (every weight blended with the network's own before VIS, "
-        "trust x fitted + (1 - trust) x initial, the values then moved to the same mean: "
-        "an untrusted fit leaves the fresh network at the prior's level)",
-        default="scale",
     )
     vis_trust_measure: str = _help(
         "VIS, with vis_trust: what the shrink's trust is measured by, \"fit-consistency\" "
@@ -179,9 +170,6 @@ class ShapingConfig:
         if self.vis_trust_measure not in VIS_TRUST_MEASURES:
             raise ValueError("vis_trust_measure must be one of "
                              f"{', '.join(VIS_TRUST_MEASURES)}, got {self.vis_trust_measure!r}")
-        if self.vis_shrink not in VIS_SHRINKS:
-            raise ValueError(f"vis_shrink must be one of {', '.join(VIS_SHRINKS)}, "
-                             f"got {self.vis_shrink!r}")
         if self.vis_prior not in VIS_PRIORS:
             raise ValueError(f"vis_prior must be one of {', '.join(VIS_PRIORS)}, "
                              f"got {self.vis_prior!r}")

@@ -417,8 +417,6 @@ class Trainer:
         shrinks = shaping.vis_trust
         prior = (mean_value(self.learner, self.init_buffer)
                  if shrinks and shaping.vis_prior == "network" else None)
-        initial = (self.learner.weights()
-                   if shrinks and shaping.vis_shrink == "initial-network" else None)
         with timer.phase("vis_updates"):
             summary = pretrain(
                 self.learner, self.init_buffer, shaping.vis_updates, shaping.vis_batch,
@@ -462,12 +460,7 @@ class Trainer:
                 steps, fitted_values(self.learner, self.tokenizer, admissible), agent.gamma)
             trust = (self.agreement_weight if shaping.vis_trust_measure == "agreement"
                      else consistency_trust(fitted, agent.trust_tolerance))
-            if initial is None:
-                self.learner.shrink_values(prior, trust)
-            else:  # the same mean as the scaled fit: prior + trust (fitted mean - prior)
-                level = prior + trust * (mean_value(self.learner, self.init_buffer) - prior)
-                self.learner.blend_weights(initial, trust)
-                self.learner.shift_values(level - mean_value(self.learner, self.init_buffer))
+            self.learner.shrink_values(prior, trust)
             self.init_buffer.shrink(prior, trust)
             summary.update(vis_prior=prior, vis_fitted_consistency=fitted, vis_value_trust=trust)
         self.vis_summary = summary

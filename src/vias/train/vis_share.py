@@ -41,7 +41,6 @@ STOP_FIELDS = ("vis_patience", "vis_holdout", "vis_check_every", "vis_min_improv
 AVERAGING_FIELDS = ("vis_averaging",)  # in the key only where VIS averages its weights
 PRIOR_FIELDS = ("vis_prior",)  # in the key only where the fit shrinks to the critic's mean
 MEASURE_FIELDS = ("vis_trust_measure",)  # in the key only where it is not the fit's residual
-SHRINK_FIELDS = ("vis_shrink",)  # in the key only where the fit does not shrink by scaling
 
 
 def vis_key(config: RunConfig) -> str:
@@ -64,8 +63,7 @@ def vis_key(config: RunConfig) -> str:
             STOP_FIELDS if shaping.vis_patience or shaping.vis_collect_patience else ()) + (
             AVERAGING_FIELDS if shaping.vis_averaging else ()) + (
             PRIOR_FIELDS if shaping.vis_prior != "network" else ()) + (
-            MEASURE_FIELDS if shaping.vis_trust_measure != "fit-consistency" else ()) + (
-            SHRINK_FIELDS if shaping.vis_shrink != "scale" else ())},
+            MEASURE_FIELDS if shaping.vis_trust_measure != "fit-consistency" else ())},
         "demos_sha256": hashlib.sha256(demos).hexdigest(),
     }
     # in the key only where given, so keys made before critic options and budgets still hold
