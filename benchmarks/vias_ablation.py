@@ -33,17 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from vias.experiments.analysis import Run, load_runs, normalised_auc, read_run
-from vias.experiments.grid import (
-    build_config,
-    coerce_field,
-    critic_folder,
-    parse_seeds,
-    parse_tasks,
-    safe_name,
-)
+from vias.experiments.grid import RunSpec, build_config, coerce_field, parse_seeds, parse_tasks
 from vias.experiments.reproduce import QUICK_OVERRIDES, QUICK_STEPS
 from vias.home.tasks import TASKS
-from vias.train.config import RunConfig
 
 # The level control: minilm's mean answer over the tasks' test states is 0.24-0.27
 # (`python benchmarks/critic_levels.py`), so constant:0.25 answers at minilm's level and
@@ -94,27 +86,34 @@ COMMITTED: dict[str, Path] = {
 QUICK_SETTINGS = (*(f"{key}={value}" for key, value in QUICK_OVERRIDES.items()), "protocol=paper")
 
 
-def sweep_command(arm: str, seed: int, tasks: str, steps: int, out: Path,
-                  workers: int, settings: tuple[str, ...] = EVALUATION) -> list[str]:
-    method, critic, overrides = ARMS[arm]
+def arm_settings(arm: str, settings: tuple[str, ...] = EVALUATION) -> tuple[str, ...]:
+    """The arm's ``--set`` values in order: the evaluation, the base's settings the arm does
+    not change, then its changes."""
+    overrides = ARMS[arm][2]
     changed = {setting.split("=")[0] for setting in overrides}
     base = tuple(setting for setting in BASE if setting.split("=")[0] not in changed)
+    return (*settings, *base, *overrides)
+
+
+def sweep_command(arm: str, seed: int, tasks: str, steps: int, out: Path,
+                  workers: int, settings: tuple[str, ...] = EVALUATION) -> list[str]:
+    method, critic, _ = ARMS[arm]
     command = [sys.executable, "-m", "vias", "sweep", "--tasks", tasks, "--methods", method,
                "--critics", critic, "--seeds", str(seed), "--steps", str(steps),
                "--out", str(out), "--name", arm, "--workers", str(workers), "--quiet"]
-    for setting in (*settings, *base, *overrides):
+    for setting in arm_settings(arm, settings):
         command += ["--set", setting]
     return command
 
 
-def arm_config(arm: str, task: str, seed: int, steps: int,
-               settings: tuple[str, ...] = EVALUATION) -> RunConfig:
-    """The config ``sweep_command`` gives the arm's run of ``task`` and ``seed``."""
+def arm_run(arm: str, task: str, seed: int, steps: int) -> RunSpec:
+    """The run the arm's sweep makes of ``task`` and ``seed`` (its folder and config)."""
     method, critic, _ = ARMS[arm]
-    command = sweep_command(arm, seed, task, steps, Path("."), 1, settings)
-    pairs = (command[i + 1].split("=", 1) for i, word in enumerate(command) if word == "--set")
-    overrides = {name: coerce_field(name, value) for name, value in pairs}
-    return build_config(task, method, critic, seed, steps, overrides)
+    pairs = (setting.split("=", 1) for setting in arm_settings(arm))
+    config = build_config(task, method, critic, seed, steps,
+                          {name: coerce_field(name, value) for name, value in pairs})
+    return RunSpec(task, method, critic if config.uses_critic else None, seed, (), False,
+                   config)
 
 
 def committed_runs(arm: str, tasks: list[str], seeds: list[int], steps: int) -> list[Run]:
@@ -124,13 +123,12 @@ def committed_runs(arm: str, tasks: list[str], seeds: list[int], steps: int) -> 
     runs = []
     for task in tasks:
         for seed in seeds:
-            config = arm_config(arm, task, seed, steps)
-            folder = (root / safe_name(task) / config.method /
-                      critic_folder(config.critic if config.uses_critic else None) / f"seed{seed}")
+            spec = arm_run(arm, task, seed, steps)
+            folder = root / spec.path
             if not (folder / "config.json").exists():
                 continue
             run = read_run(folder, root)
-            if run.config.identity() != config.identity():
+            if run.config.identity() != spec.config.identity():
                 raise SystemExit(f"{folder}: its config is not arm {arm!r}'s; run the arm "
                                  "instead (drop it from COMMITTED)")
             if run.finished:
