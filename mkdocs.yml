@@ -51,6 +51,14 @@ nav:
       - Adding an environment: guide/adding-an-environment.md
       - Reproducing the paper: guide/reproducing.md
       - Devices: guide/devices.md
+  - Methods:
+      - Overview: methods/index.md
+      - TDQN: methods/tdqn.md
+      - TDQN+RS: methods/tdqn-rs.md
+      - TDQN+VIS: methods/tdqn-vis.md
+      - TDQN+VAS: methods/tdqn-vas.md
+      - TDQN+VIAS: methods/tdqn-vias.md
+      - LLM-greedy: methods/llm-greedy.md
   - Reference:
       - Command line: reference/cli.md
       - Configuration: reference/configuration.md
