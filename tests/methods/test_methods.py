@@ -13,7 +13,14 @@ from vias.methods import METHODS, PAPER_METHODS, get_method
 from vias.methods.evidence import agreement_weight
 from vias.methods.rs import shaped_reward
 from vias.methods.vas import query_interval
-from vias.methods.vis import collect, consistency_trust, critic_query, init_buffer, pretrain
+from vias.methods.vis import (
+    collect,
+    consistency_trust,
+    critic_query,
+    init_buffer,
+    pretrain,
+    ranked_share,
+)
 from vias.train.loop import train
 
 
@@ -563,6 +570,64 @@ def test_the_evidence_trust_keeps_a_helpful_critics_vas_and_turns_down_a_harmful
                                ("critic_weight", "critic_trust")):
             recorded = [float(row[column]) for row in rows[name]]
             assert recorded == pytest.approx([summary[weight]] * len(recorded), rel=1e-5)
+
+
+def test_ranked_share_counts_the_observations_whose_answers_differ():
+    nan = np.nan
+    values = {
+        "tied": np.array([0.3, 0.3, 0.3]),
+        "ranked": np.array([0.1, 0.4, 0.4]),
+        "tied but one unanswered": np.array([0.2, nan, 0.2]),
+        "one answer": np.array([0.9, nan]),  # nothing to rank: not counted
+        "ranked among the answered": np.array([nan, 0.5, 0.6]),
+    }
+    assert ranked_share(values) == pytest.approx(2 / 4)
+    assert ranked_share({"a": np.array([0.25, 0.25]), "b": np.array([0.25] * 4)}) == 0.0
+    assert np.isnan(ranked_share({"a": np.array([0.5]), "b": np.array([nan, nan])}))
+
+
+@pytest.mark.parametrize("kind", ["evidence", "consistency"])
+def test_a_critic_that_ranks_nothing_gets_no_weight_on_d_init_under_evidence(
+        tmp_path, tiny, kind):
+    """constant:C looks like returns to the Bellman residual (off by (1 - gamma) C), but with
+    every answer of a state tied Eq. 3 would only hold Q at one level against TD: the
+    evidence trust gives its D_init term 0 and keeps its VAS term whole."""
+    from vias.train.loop import Trainer
+
+    config = tiny(method="tdqn-vias", critic="constant:0.25", steps=120)
+    config.agent.critic_trust = kind
+    trainer = Trainer(config, tmp_path, quiet=True)
+    seen = []
+    update = trainer.learner.update
+
+    def recording(batch, init=None, trust=1.0, pairs=None, vas_trust=None):
+        seen.append((init is None, trust, vas_trust))
+        return update(batch, init, trust, pairs, vas_trust)
+
+    trainer.learner.update = recording
+    trainer.run()
+    summary = trainer.vis_summary
+    assert summary["critic_ranked_share"] == 0.0
+    residual_trust = consistency_trust(summary["critic_consistency"], 0.1)
+    assert residual_trust > 0.5  # the residual alone would trust it
+    if kind == "evidence":
+        assert summary["critic_trust"] == 0.0 and summary["critic_vas_trust"] == 1.0
+        assert seen and set(seen) == {(True, 0.0, 1.0)}  # D_init is never sampled
+    else:  # the consistency trust, kept as it was for the grids that ran on it
+        assert summary["critic_trust"] == pytest.approx(residual_trust)
+        assert seen and all(not no_init for no_init, _, _ in seen)
+
+
+def test_a_critic_that_ranks_keeps_its_residual_weight_under_evidence(tmp_path, tiny):
+    from vias.train.loop import Trainer
+
+    trainer = Trainer(tiny(method="tdqn-vis", critic="oracle:0.3", steps=0), tmp_path,
+                      quiet=True)
+    trainer.run()
+    summary = trainer.vis_summary
+    assert summary["critic_ranked_share"] > 0.5
+    assert summary["critic_trust"] == pytest.approx(
+        consistency_trust(summary["critic_consistency"], 0.1))
 
 
 def test_without_vis_the_evidence_trust_leaves_vas_whole(tmp_path, tiny):

@@ -206,6 +206,23 @@ def collection_agreement(steps: Sequence[Step], values: Mapping[str, np.ndarray]
     return agreement
 
 
+def ranked_share(values: Mapping[str, np.ndarray]) -> float:
+    """The share of the observations with two or more answered actions whose answers are not
+    all equal: how often the critic ranks anything at all. NaN where no observation has two.
+
+    A critic that ranks nothing (``constant:C``) can still look like returns to the Bellman
+    residual: a constant c is off by only (1 - gamma) c along an episode.
+    """
+    ranked = counted = 0
+    for answers in values.values():
+        known = answers[np.isfinite(answers)]
+        if len(known) < 2:
+            continue
+        counted += 1
+        ranked += bool(known.max() > known.min())
+    return ranked / counted if counted else float("nan")
+
+
 def consistency_trust(residual: float, tolerance: float) -> float:
     """How far a critic with Bellman residual ``residual`` is trusted: exp(-(e / tolerance)^2),
     1 where no residual was measured."""

@@ -53,6 +53,7 @@ from vias.methods.vis import (
     init_buffer,
     mean_value,
     pretrain,
+    ranked_share,
 )
 from vias.train import checkpoint as ckpt
 from vias.train.build import build_learner
@@ -449,6 +450,7 @@ class Trainer:
         summary["vis_rounds"] = float(shaping.vis_rounds)
         agent = self.config.agent
         summary["critic_consistency"] = critic_consistency(steps, answers, agent.gamma)
+        summary["critic_ranked_share"] = ranked_share(answers)
         self.agreement = collection_agreement(steps, answers, agent.gamma)
         summary["critic_agreement"] = self.agreement.correlation()
         summary["critic_agreement_pairs"] = float(len(self.agreement))
@@ -469,6 +471,8 @@ class Trainer:
         agreement_said = (f"rank agreement with the returns {summary['critic_agreement']:.3f} "
                           f"over {int(summary['critic_agreement_pairs'])} steps")
         residual_said = f"Bellman residual {summary['critic_consistency']:.3f}"
+        if summary["critic_ranked_share"] == 0.0:
+            residual_said += " (it ranks no action above another)"
         evidence_said = {"agreement": agreement_said,
                          "evidence": f"{residual_said} and {agreement_said}"}.get(
                              agent.critic_trust, residual_said)
@@ -496,13 +500,19 @@ class Trainer:
         ``consistency`` and ``agreement``): 1, faded by the critic's own Bellman residual, so
         that answers that are not returns do not hold the learner back. 1 under ``constant``
         and where no residual was measured (no VIS); under ``agreement`` the weight of the
-        critic's rank agreement with the returns observed so far (``_evaluate`` renews it)."""
+        critic's rank agreement with the returns observed so far (``_evaluate`` renews it);
+        under ``evidence`` 0 for a critic that ranked no action above another in any state
+        of D_init, whose small residual says nothing about its knowledge."""
         agent = self.config.agent
-        residual = (self.vis_summary or {}).get("critic_consistency", float("nan"))
+        summary = self.vis_summary or {}
+        residual = summary.get("critic_consistency", float("nan"))
         if agent.critic_trust == "constant":
             return 1.0
         if agent.critic_trust == "agreement":
             return self.agreement_weight
+        if agent.critic_trust == "evidence" and summary.get("critic_ranked_share") == 0.0:
+            # answers tied in every state leave Eq. 3 only a level to hold Q at, against TD
+            return 0.0
         return consistency_trust(residual, agent.trust_tolerance)
 
     def _vas_trust(self) -> float:
