@@ -574,16 +574,16 @@ def test_the_evidence_trust_keeps_a_helpful_critics_vas_and_turns_down_a_harmful
 
 def test_ranked_share_counts_the_observations_whose_answers_differ():
     nan = np.nan
-    values = {
-        "tied": np.array([0.3, 0.3, 0.3]),
-        "ranked": np.array([0.1, 0.4, 0.4]),
-        "tied but one unanswered": np.array([0.2, nan, 0.2]),
-        "one answer": np.array([0.9, nan]),  # nothing to rank: not counted
-        "ranked among the answered": np.array([nan, 0.5, 0.6]),
-    }
+    values = [
+        np.array([0.3, 0.3, 0.3]),  # tied
+        np.array([0.1, 0.4, 0.4]),  # ranked
+        np.array([0.2, nan, 0.2]),  # tied, one unanswered
+        np.array([0.9, nan]),  # one answer, nothing to rank: not counted
+        np.array([nan, 0.5, 0.6]),  # ranked among the answered
+    ]
     assert ranked_share(values) == pytest.approx(2 / 4)
-    assert ranked_share({"a": np.array([0.25, 0.25]), "b": np.array([0.25] * 4)}) == 0.0
-    assert np.isnan(ranked_share({"a": np.array([0.5]), "b": np.array([nan, nan])}))
+    assert ranked_share([np.array([0.25, 0.25]), np.array([0.25] * 4)]) == 0.0
+    assert np.isnan(ranked_share([np.array([0.5]), np.array([nan, nan])]))
 
 
 @pytest.mark.parametrize("kind", ["evidence", "consistency"])

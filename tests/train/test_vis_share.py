@@ -176,3 +176,19 @@ def test_a_run_that_trains_otherwise_shares_the_vis_and_keeps_its_own_metrics(tm
     assert _metrics(tmp_path / "shared") == _metrics(tmp_path / "alone")
     result = json.loads((tmp_path / "shared" / "result.json").read_text())
     assert result["vis"]["critic_trust"] == 1.0  # its own trust kind, not the sharer's
+
+
+def test_a_share_saved_before_the_ranked_share_was_measured_gets_it_from_d_init(tmp_path, tiny):
+    """A critic that ranks nothing gets no D_init term under the evidence trust, also when its
+    VIS comes from a share that was saved without ``critic_ranked_share``."""
+    share = tmp_path / "share"
+    config = tiny(method="tdqn-vis", critic="constant:0.25", steps=0, vis_share=str(share))
+    train(config, tmp_path / "first", quiet=True)
+    (saved,) = share.glob("*.pt")
+    payload = torch.load(saved, weights_only=False)
+    del payload["vis_summary"]["critic_ranked_share"]
+    torch.save(payload, saved)
+    train(tiny(method="tdqn-vias", critic="constant:0.25", steps=0, vis_share=str(share)),
+          tmp_path / "second", quiet=True)
+    vis = json.loads((tmp_path / "second" / "result.json").read_text())["vis"]
+    assert vis["critic_ranked_share"] == 0.0 and vis["critic_trust"] == 0.0

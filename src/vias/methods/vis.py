@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Collection, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -206,15 +206,16 @@ def collection_agreement(steps: Sequence[Step], values: Mapping[str, np.ndarray]
     return agreement
 
 
-def ranked_share(values: Mapping[str, np.ndarray]) -> float:
-    """The share of the observations with two or more answered actions whose answers are not
-    all equal: how often the critic ranks anything at all. NaN where no observation has two.
+def ranked_share(values: Iterable[np.ndarray]) -> float:
+    """The share of the observations (the answers to each) with two or more answered actions
+    whose answers are not all equal: how often the critic ranks anything at all. NaN where no
+    observation has two.
 
     A critic that ranks nothing (``constant:C``) can still look like returns to the Bellman
     residual: a constant c is off by only (1 - gamma) c along an episode.
     """
     ranked = counted = 0
-    for answers in values.values():
+    for answers in values:
         known = answers[np.isfinite(answers)]
         if len(known) < 2:
             continue

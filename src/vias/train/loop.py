@@ -382,6 +382,8 @@ class Trainer:
         self.init_buffer.load_state_dict(saved["init_buffer"])
         self.vis_rng.bit_generator.state = saved["vis_rng"]
         self.vis_summary = dict(saved["vis_summary"])
+        if "critic_ranked_share" not in self.vis_summary:  # shares saved before it was measured
+            self.vis_summary["critic_ranked_share"] = ranked_share(self.init_buffer.values)
         if saved.get("agreement") is not None:  # shares saved before the agreement lack it
             self.agreement.load_state_dict(saved["agreement"])
             self.agreement_weight = self.agreement.weight(
@@ -450,7 +452,7 @@ class Trainer:
         summary["vis_rounds"] = float(shaping.vis_rounds)
         agent = self.config.agent
         summary["critic_consistency"] = critic_consistency(steps, answers, agent.gamma)
-        summary["critic_ranked_share"] = ranked_share(answers)
+        summary["critic_ranked_share"] = ranked_share(answers.values())
         self.agreement = collection_agreement(steps, answers, agent.gamma)
         summary["critic_agreement"] = self.agreement.correlation()
         summary["critic_agreement_pairs"] = float(len(self.agreement))
