@@ -252,14 +252,7 @@ def test_consistency_init_fades_d_init_and_keeps_vas_whole(tmp_path, tiny, kind)
     config = tiny(method="tdqn-vias", critic="oracle:0.3", steps=120)
     config.agent.critic_trust = kind
     trainer = Trainer(config, tmp_path, quiet=True)
-    seen = []
-    update = trainer.learner.update
-
-    def recording(batch, init=None, trust=1.0, pairs=None, vas_trust=None):
-        seen.append((trust, vas_trust))
-        return update(batch, init, trust, pairs, vas_trust)
-
-    trainer.learner.update = recording
+    seen = _record_updates(trainer, with_init=False)
     trainer.run()
     trust = trainer.vis_summary["critic_trust"]
     assert 0 < trust < 0.5 and seen
@@ -597,14 +590,7 @@ def test_a_critic_that_ranks_nothing_gets_no_weight_on_d_init_under_evidence(
     config = tiny(method="tdqn-vias", critic="constant:0.25", steps=120)
     config.agent.critic_trust = kind
     trainer = Trainer(config, tmp_path, quiet=True)
-    seen = []
-    update = trainer.learner.update
-
-    def recording(batch, init=None, trust=1.0, pairs=None, vas_trust=None):
-        seen.append((init is None, trust, vas_trust))
-        return update(batch, init, trust, pairs, vas_trust)
-
-    trainer.learner.update = recording
+    seen = _record_updates(trainer)
     trainer.run()
     summary = trainer.vis_summary
     assert summary["critic_ranked_share"] == 0.0
@@ -636,14 +622,7 @@ def test_without_vis_the_evidence_trust_leaves_vas_whole(tmp_path, tiny):
 
     trainer = Trainer(tiny(method="tdqn-vas", critic="oracle:0.3", steps=80, eval_every=40),
                       tmp_path, quiet=True, critic=_AntiOracle())
-    seen = []
-    update = trainer.learner.update
-
-    def recording(batch, init=None, trust=1.0, pairs=None, vas_trust=None):
-        seen.append((trust, vas_trust))
-        return update(batch, init, trust, pairs, vas_trust)
-
-    trainer.learner.update = recording
+    seen = _record_updates(trainer, with_init=False)
     trainer.run()
     assert seen and set(seen) == {(1.0, 1.0)}  # nothing was measured, so nothing fades
     assert {float(row["vas_weight"]) for row in RunFolder(tmp_path).read_metrics()} == {1.0}
@@ -666,3 +645,18 @@ def test_with_a_critic_that_ranks_with_the_returns_evidence_trains_as_consistenc
         rows[kind] = [{k: v for k, v in row.items() if k not in NONDETERMINISTIC_COLUMNS}
                       for row in RunFolder(tmp_path / kind).read_metrics()]
     assert rows["evidence"] == rows["consistency-init"]
+
+
+def _record_updates(trainer, with_init: bool = True) -> list[tuple]:
+    """Record the weights of every learner update of ``trainer``'s run: (whether no D_init
+    sample came, the D_init factor, VAS's factor), or the two factors alone."""
+    seen: list[tuple] = []
+    update = trainer.learner.update
+
+    def recording(batch, init=None, trust=1.0, pairs=None, vas_trust=None):
+        factors = (trust, vas_trust)
+        seen.append((init is None, *factors) if with_init else factors)
+        return update(batch, init, trust, pairs, vas_trust)
+
+    trainer.learner.update = recording
+    return seen
